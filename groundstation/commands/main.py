@@ -1,0 +1,29 @@
+"""The ``vtvl`` command line: one ``typer.Typer`` per command group, mounted here."""
+
+from __future__ import annotations
+
+import typer
+
+app = typer.Typer(
+    name="vtvl",
+    help="Ground station, simulator and tools for thrust-vector-controlled VTVL vehicles.",
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+)
+
+
+
+@app.callback()
+def _root() -> None:
+    """vtvl: fly, tune, stream, replay and simulate TVC VTVL vehicles."""
+
+
+# Command groups are mounted below, one line each (keep the imports local to the group
+# modules so `vtvl --help` stays fast).
+from groundstation.commands.dialect_cmd import dialect_command  # noqa: E402
+
+app.command("dialect")(dialect_command)
+
+
+def main() -> None:  # pragma: no cover - console entry
+    app()

@@ -1,0 +1,11 @@
+#!/usr/bin/env bash
+# Install, then run the whole test suite. pytest's exit 5 ("no tests ran") fails too.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash scripts/install.sh
+set +e
+.venv/bin/python -m pytest "$@"
+rc=$?
+set -e
+if [ "$rc" -eq 5 ]; then echo "pytest collected no tests: failing" >&2; exit 1; fi
+exit "$rc"
