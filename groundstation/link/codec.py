@@ -1,0 +1,580 @@
+"""The one codec: MAVLink messages to and from the project's typed dataclasses.
+
+Everything above ``groundstation/link/`` sees these dataclasses, never a raw MAVLink
+object. Names carry units (``_m``, ``_m_s``, ``_rad_s``, ``_us``, ``_v``, ``_a``).
+
+Frames (shared/VEHICLE.md, "Frames and state"):
+
+* Our navigation frame is ENU; our quaternions are scalar first ``(w, x, y, z)`` and
+  rotate body vectors into ENU. The body frame (x_B up the nose, y_B right) *is*
+  MAVLink's FRD body frame with forward = nose, so body-frame messages (HIGHRES_IMU,
+  body rates of ATTITUDE_QUATERNION) pass through unchanged.
+* Standard navigation messages (ATTITUDE_QUATERNION, LOCAL_POSITION_NED) are NED on the
+  wire. **This module is the only place where NED <-> ENU conversion happens**:
+  :func:`decode` hands out ENU, :func:`encode` takes ENU.
+* Custom VTVL_* messages are ENU on the wire already (dialects/vtvl.xml).
+
+Unknown values that MAVLink flags with sentinels (UINT16_MAX, -1, INT16_MAX) decode to
+``math.nan`` for float quantities.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from enum import IntEnum
+from typing import Any
+
+from groundstation.gnc_mirror.quat import (
+    Quat,
+    Vec3,
+    enu_to_ned,
+    from_ned_quat,
+    ned_to_enu,
+    to_ned_quat,
+)
+
+# --- message IDs (common.xml and dialects/vtvl.xml) -------------------------------------
+MSG_HEARTBEAT = 0
+MSG_SYS_STATUS = 1
+MSG_GPS_RAW_INT = 24
+MSG_ATTITUDE_QUATERNION = 31
+MSG_LOCAL_POSITION_NED = 32
+MSG_SERVO_OUTPUT_RAW = 36
+MSG_HIGHRES_IMU = 105
+MSG_BATTERY_STATUS = 147
+MSG_STATUSTEXT = 253
+MSG_VTVL_STATE = 42500
+MSG_VTVL_ACTUATORS = 42501
+MSG_VTVL_CONTROLLER = 42502
+MSG_VTVL_SETPOINT = 42503
+MSG_VTVL_TOF = 42504
+MSG_VTVL_POWER = 42505
+
+# --- common.xml constants used by the wire conventions ---------------------------------
+MAV_TYPE_ROCKET = 9
+MAV_TYPE_GCS = 6
+MAV_AUTOPILOT_GENERIC = 0
+MAV_AUTOPILOT_INVALID = 8
+MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
+MAV_MODE_FLAG_SAFETY_ARMED = 128
+MAV_STATE_STANDBY = 3
+MAV_STATE_ACTIVE = 4
+
+_U16_UNKNOWN = 0xFFFF
+_I16_UNKNOWN = 0x7FFF
+
+
+class FlightMode(IntEnum):
+    """dialects/vtvl.xml ``VTVL_FLIGHT_MODE`` (carried in HEARTBEAT.custom_mode)."""
+
+    DISARMED = 0
+    ARMED_IDLE = 1
+    ATTITUDE = 2
+    ALT_HOLD = 3
+    POS_HOLD = 4
+    LAND = 5
+    KILL = 6
+
+
+class Axis(IntEnum):
+    """dialects/vtvl.xml ``VTVL_AXIS``."""
+
+    ROLL = 0
+    PITCH = 1
+    YAW = 2
+    ALTITUDE = 3
+    EAST = 4
+    NORTH = 5
+
+
+class Loop(IntEnum):
+    """dialects/vtvl.xml ``VTVL_LOOP``."""
+
+    ANGLE = 0
+    RATE = 1
+    POSITION = 2
+
+
+class SetpointMask(IntEnum):
+    """dialects/vtvl.xml ``VTVL_SETPOINT_MASK`` bits."""
+
+    ATTITUDE_QUAT = 1
+    ATTITUDE_EULER = 2
+    ALTITUDE = 4
+    POSITION = 8
+    THROTTLE = 16
+
+
+def _enum(cls: type[IntEnum], value: int) -> int:
+    """``cls(value)`` when ``value`` is a known member, else the plain int (never raises)."""
+    try:
+        return cls(value)
+    except ValueError:
+        return int(value)
+
+
+def _t3(v: Any) -> Vec3:
+    return (float(v[0]), float(v[1]), float(v[2]))
+
+
+def _t4(v: Any) -> Quat:
+    return (float(v[0]), float(v[1]), float(v[2]), float(v[3]))
+
+
+# --- custom telemetry (ENU on the wire) ------------------------------------------------
+@dataclass(frozen=True, slots=True)
+class VehicleState:
+    """VTVL_STATE: the estimated state x = [p_E, v_E, q, omega_B] (VEHICLE.md "Frames and state").
+
+    ``q`` is scalar first and rotates body vectors into ENU; ``pos_enu_m[2]`` is CG height
+    minus standing height (0 on the pad).
+    """
+
+    time_us: int
+    pos_enu_m: Vec3
+    vel_enu_m_s: Vec3
+    q: Quat
+    rates_body_rad_s: Vec3
+    tilt_rad: float
+    estimator_flags: int
+    failsafe_flags: int
+    flight_mode: int
+    armed: bool
+
+
+@dataclass(frozen=True, slots=True)
+class Actuators:
+    """VTVL_ACTUATORS: commands before the mixer and PWM written to the pins."""
+
+    time_us: int
+    tvc_pitch_cmd_rad: float
+    tvc_yaw_cmd_rad: float
+    main_throttle: float
+    roll_left_throttle: float
+    roll_right_throttle: float
+    tvc_pitch_pwm_us: int
+    tvc_yaw_pwm_us: int
+    main_pwm_us: int
+    roll_left_pwm_us: int
+    roll_right_pwm_us: int
+    saturation: int
+
+
+@dataclass(frozen=True, slots=True)
+class ControllerRecord:
+    """VTVL_CONTROLLER: one PID loop's terms for one axis, in the loop's own units."""
+
+    time_us: int
+    axis: int
+    loop: int
+    setpoint: float
+    measurement: float
+    error: float
+    p: float
+    i: float
+    d: float
+    ff: float
+    output: float
+    saturated: bool
+
+
+@dataclass(frozen=True, slots=True)
+class Setpoint:
+    """VTVL_SETPOINT: attitude (q body->ENU, or display angles relative to upright),
+    altitude, ENU position and throttle; ``mask`` (:class:`SetpointMask` bits) says which
+    apply. ``target_system`` = 0 marks the vehicle's active-setpoint stream."""
+
+    mask: int
+    q: Quat = (1.0, 0.0, 0.0, 0.0)
+    roll_rad: float = 0.0
+    pitch_rad: float = 0.0
+    yaw_rad: float = 0.0
+    alt_m: float = 0.0
+    east_m: float = 0.0
+    north_m: float = 0.0
+    throttle: float = 0.0
+    target_system: int = 1
+    target_component: int = 1
+
+
+@dataclass(frozen=True, slots=True)
+class TofRange:
+    """VTVL_TOF: slant range along -x_B from the bottom ToF sensor."""
+
+    time_us: int
+    range_m: float
+    valid: bool
+
+
+@dataclass(frozen=True, slots=True)
+class Power:
+    """VTVL_POWER: propulsion pack measurement."""
+
+    time_us: int
+    voltage_v: float
+    current_a: float
+
+
+# --- standard messages ------------------------------------------------------------------
+@dataclass(frozen=True, slots=True)
+class Imu:
+    """HIGHRES_IMU, body axes unchanged (FRD = the paper's body axes, x_B up the nose)."""
+
+    time_us: int
+    accel_body_m_s2: Vec3
+    gyro_body_rad_s: Vec3
+    mag_body_gauss: Vec3 = (0.0, 0.0, 0.0)
+    abs_pressure_hpa: float = 0.0
+    diff_pressure_hpa: float = 0.0
+    pressure_alt_m: float = 0.0
+    temperature_c: float = 0.0
+    fields_updated: int = 0
+    imu_id: int = 0
+
+
+@dataclass(frozen=True, slots=True)
+class Gnss:
+    """GPS_RAW_INT. Altitude is MSL (the vehicle uses the ToF for height, VEHICLE.md)."""
+
+    time_us: int
+    fix_type: int
+    lat_deg: float
+    lon_deg: float
+    alt_msl_m: float
+    hdop: float = math.nan
+    vdop: float = math.nan
+    ground_speed_m_s: float = math.nan
+    course_deg: float = math.nan
+    satellites_visible: int | None = None
+    h_acc_m: float = math.nan
+    v_acc_m: float = math.nan
+
+
+@dataclass(frozen=True, slots=True)
+class Attitude:
+    """ATTITUDE_QUATERNION, converted: ``q`` is OUR body->ENU quaternion (the wire carries
+    MAVLink's body->NED one); body rates pass unchanged (FRD body axes)."""
+
+    time_boot_ms: int
+    q: Quat
+    rates_body_rad_s: Vec3
+
+
+@dataclass(frozen=True, slots=True)
+class LocalPosition:
+    """LOCAL_POSITION_NED, converted to ENU."""
+
+    time_boot_ms: int
+    pos_enu_m: Vec3
+    vel_enu_m_s: Vec3
+
+
+@dataclass(frozen=True, slots=True)
+class ServoOutputs:
+    """SERVO_OUTPUT_RAW: ``pwm_us[i]`` is servo output i+1 (16 entries, 0 = unused)."""
+
+    time_us: int
+    port: int
+    pwm_us: tuple[int, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class Battery:
+    """SYS_STATUS or BATTERY_STATUS battery fields (``source`` says which).
+
+    ``cell_voltages_v`` is empty when only the pack voltage is known (MAVLink then puts
+    the pack voltage in ``voltages[0]``).
+    """
+
+    source: str  # "SYS_STATUS" or "BATTERY_STATUS"
+    voltage_v: float
+    current_a: float = math.nan
+    remaining_frac: float = math.nan
+    battery_id: int = 0
+    consumed_mah: float = math.nan
+    cell_voltages_v: tuple[float, ...] = ()
+    temperature_c: float = math.nan
+
+
+@dataclass(frozen=True, slots=True)
+class StatusText:
+    """STATUSTEXT: ``severity`` is MAV_SEVERITY (0 emergency .. 7 debug)."""
+
+    severity: int
+    text: str
+    id: int = 0
+    chunk_seq: int = 0
+
+
+@dataclass(frozen=True, slots=True)
+class Heartbeat:
+    """HEARTBEAT; flight mode from ``custom_mode``, armed from ``base_mode`` (dialect
+    wire conventions). ``src_system``/``src_component`` come from the frame header."""
+
+    mav_type: int
+    autopilot: int
+    base_mode: int
+    custom_mode: int
+    system_status: int
+    src_system: int = 0
+    src_component: int = 0
+
+    @property
+    def armed(self) -> bool:
+        return bool(self.base_mode & MAV_MODE_FLAG_SAFETY_ARMED)
+
+    @property
+    def flight_mode(self) -> int:
+        """The :class:`FlightMode` (a plain int when the value is unknown)."""
+        return _enum(FlightMode, self.custom_mode)
+
+    @classmethod
+    def vehicle(cls, flight_mode: int, armed: bool,
+                system_status: int = MAV_STATE_STANDBY) -> Heartbeat:
+        """The vehicle's heartbeat per the dialect: MAV_TYPE_ROCKET, custom mode enabled."""
+        base = MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (MAV_MODE_FLAG_SAFETY_ARMED if armed else 0)
+        return cls(MAV_TYPE_ROCKET, MAV_AUTOPILOT_GENERIC, base, int(flight_mode), system_status)
+
+
+Telemetry = (VehicleState | Actuators | ControllerRecord | Setpoint | TofRange | Power | Imu
+             | Gnss | Attitude | LocalPosition | ServoOutputs | Battery | StatusText | Heartbeat)
+
+
+# --- decoding ---------------------------------------------------------------------------
+def _nan_if(value: float, sentinel: float, scale: float) -> float:
+    return math.nan if value == sentinel else value * scale
+
+
+def _d_state(m: Any) -> VehicleState:
+    return VehicleState(
+        time_us=int(m.time_usec), pos_enu_m=_t3(m.pos_enu), vel_enu_m_s=_t3(m.vel_enu),
+        q=_t4(m.q), rates_body_rad_s=_t3(m.rates_body), tilt_rad=float(m.tilt),
+        estimator_flags=int(m.estimator_flags), failsafe_flags=int(m.failsafe_flags),
+        flight_mode=_enum(FlightMode, m.flight_mode), armed=bool(m.armed))
+
+
+def _d_actuators(m: Any) -> Actuators:
+    return Actuators(
+        int(m.time_usec), float(m.tvc_pitch_cmd), float(m.tvc_yaw_cmd), float(m.main_throttle),
+        float(m.roll_left_throttle), float(m.roll_right_throttle), int(m.tvc_pitch_pwm),
+        int(m.tvc_yaw_pwm), int(m.main_pwm), int(m.roll_left_pwm), int(m.roll_right_pwm),
+        int(m.saturation))
+
+
+def _d_controller(m: Any) -> ControllerRecord:
+    return ControllerRecord(
+        int(m.time_usec), _enum(Axis, m.axis), _enum(Loop, m.loop), float(m.setpoint),
+        float(m.measurement), float(m.error), float(m.p), float(m.i), float(m.d), float(m.ff),
+        float(m.output), bool(m.saturated))
+
+
+def _d_setpoint(m: Any) -> Setpoint:
+    return Setpoint(
+        mask=int(m.mask), q=_t4(m.q), roll_rad=float(m.roll), pitch_rad=float(m.pitch),
+        yaw_rad=float(m.yaw), alt_m=float(m.alt), east_m=float(m.east), north_m=float(m.north),
+        throttle=float(m.throttle), target_system=int(m.target_system),
+        target_component=int(m.target_component))
+
+
+def _d_tof(m: Any) -> TofRange:
+    return TofRange(int(m.time_usec), float(m.range), bool(m.valid))
+
+
+def _d_power(m: Any) -> Power:
+    return Power(int(m.time_usec), float(m.voltage), float(m.current))
+
+
+def _d_imu(m: Any) -> Imu:
+    return Imu(
+        time_us=int(m.time_usec), accel_body_m_s2=(m.xacc, m.yacc, m.zacc),
+        gyro_body_rad_s=(m.xgyro, m.ygyro, m.zgyro), mag_body_gauss=(m.xmag, m.ymag, m.zmag),
+        abs_pressure_hpa=m.abs_pressure, diff_pressure_hpa=m.diff_pressure,
+        pressure_alt_m=m.pressure_alt, temperature_c=m.temperature,
+        fields_updated=int(m.fields_updated), imu_id=int(m.id))
+
+
+def _d_gnss(m: Any) -> Gnss:
+    return Gnss(
+        time_us=int(m.time_usec), fix_type=int(m.fix_type), lat_deg=m.lat * 1e-7,
+        lon_deg=m.lon * 1e-7, alt_msl_m=m.alt * 1e-3,
+        hdop=_nan_if(m.eph, _U16_UNKNOWN, 0.01), vdop=_nan_if(m.epv, _U16_UNKNOWN, 0.01),
+        ground_speed_m_s=_nan_if(m.vel, _U16_UNKNOWN, 0.01),
+        course_deg=_nan_if(m.cog, _U16_UNKNOWN, 0.01),
+        satellites_visible=None if m.satellites_visible == 255 else int(m.satellites_visible),
+        # MAVLink 2 extensions: 0 when the sender did not fill them
+        h_acc_m=m.h_acc * 1e-3 if m.h_acc else math.nan,
+        v_acc_m=m.v_acc * 1e-3 if m.v_acc else math.nan)
+
+
+def _d_attitude(m: Any) -> Attitude:
+    # NED -> ENU: the one place (with LOCAL_POSITION_NED below) where frames change.
+    return Attitude(int(m.time_boot_ms), from_ned_quat((m.q1, m.q2, m.q3, m.q4)),
+                    (m.rollspeed, m.pitchspeed, m.yawspeed))
+
+
+def _d_local_position(m: Any) -> LocalPosition:
+    return LocalPosition(int(m.time_boot_ms), ned_to_enu((m.x, m.y, m.z)),
+                         ned_to_enu((m.vx, m.vy, m.vz)))
+
+
+def _d_servo(m: Any) -> ServoOutputs:
+    pwm = tuple(int(getattr(m, f"servo{i}_raw")) for i in range(1, 17))
+    return ServoOutputs(int(m.time_usec), int(m.port), pwm)
+
+
+def _d_sys_status(m: Any) -> Battery:
+    return Battery(
+        source="SYS_STATUS", voltage_v=_nan_if(m.voltage_battery, _U16_UNKNOWN, 1e-3),
+        current_a=_nan_if(m.current_battery, -1, 0.01),
+        remaining_frac=_nan_if(m.battery_remaining, -1, 0.01))
+
+
+def _d_battery_status(m: Any) -> Battery:
+    cells = [v * 1e-3 for v in list(m.voltages) + list(m.voltages_ext)
+             if v not in (_U16_UNKNOWN, 0)]
+    return Battery(
+        source="BATTERY_STATUS", voltage_v=sum(cells) if cells else math.nan,
+        current_a=_nan_if(m.current_battery, -1, 0.01),
+        remaining_frac=_nan_if(m.battery_remaining, -1, 0.01), battery_id=int(m.id),
+        consumed_mah=_nan_if(m.current_consumed, -1, 1.0),
+        cell_voltages_v=tuple(cells) if len(cells) > 1 else (),
+        temperature_c=_nan_if(m.temperature, _I16_UNKNOWN, 0.01))
+
+
+def _d_statustext(m: Any) -> StatusText:
+    text = m.text if isinstance(m.text, str) else bytes(m.text).decode("utf-8", "replace")
+    return StatusText(int(m.severity), text.rstrip("\x00"), int(m.id), int(m.chunk_seq))
+
+
+def _d_heartbeat(m: Any) -> Heartbeat:
+    return Heartbeat(int(m.type), int(m.autopilot), int(m.base_mode), int(m.custom_mode),
+                     int(m.system_status), int(m.get_srcSystem()), int(m.get_srcComponent()))
+
+
+_DECODERS: dict[int, Callable[[Any], Telemetry]] = {
+    MSG_HEARTBEAT: _d_heartbeat,
+    MSG_SYS_STATUS: _d_sys_status,
+    MSG_GPS_RAW_INT: _d_gnss,
+    MSG_ATTITUDE_QUATERNION: _d_attitude,
+    MSG_LOCAL_POSITION_NED: _d_local_position,
+    MSG_SERVO_OUTPUT_RAW: _d_servo,
+    MSG_HIGHRES_IMU: _d_imu,
+    MSG_BATTERY_STATUS: _d_battery_status,
+    MSG_STATUSTEXT: _d_statustext,
+    MSG_VTVL_STATE: _d_state,
+    MSG_VTVL_ACTUATORS: _d_actuators,
+    MSG_VTVL_CONTROLLER: _d_controller,
+    MSG_VTVL_SETPOINT: _d_setpoint,
+    MSG_VTVL_TOF: _d_tof,
+    MSG_VTVL_POWER: _d_power,
+}
+
+DECODED_MSG_IDS = frozenset(_DECODERS)
+
+
+def decode(msg: Any) -> Telemetry | None:
+    """The dataclass for a received MAVLink message, or ``None`` for a type this codec
+    does not model (PARAM_VALUE, COMMAND_ACK, ... are handled by their clients) and for
+    pymavlink's BAD_DATA placeholders."""
+    try:
+        msg_id = msg.get_msgId()
+    except AttributeError:
+        return None
+    fn = _DECODERS.get(msg_id)
+    return fn(msg) if fn is not None else None
+
+
+# --- encoding (vehicle side and tests; the ground station encodes Setpoint) -------------
+def _u16(value_scaled: float) -> int:
+    if not math.isfinite(value_scaled):
+        return _U16_UNKNOWN
+    return max(0, min(_U16_UNKNOWN - 1, round(value_scaled)))
+
+
+def _i_or(value: float, scale: float, unknown: int) -> int:
+    return unknown if not math.isfinite(value) else round(value * scale)
+
+
+def encode(mav: Any, data: Telemetry) -> Any:
+    """The MAVLink message for ``data``, built with ``mav`` (a generated ``MAVLink``).
+
+    ENU in, MAVLink frames out: :class:`Attitude` and :class:`LocalPosition` are
+    converted to NED here. Raises ``TypeError`` for a type with no encoding.
+    """
+    if isinstance(data, VehicleState):
+        return mav.vtvl_state_encode(
+            data.time_us, list(data.pos_enu_m), list(data.vel_enu_m_s), list(data.q),
+            list(data.rates_body_rad_s), data.tilt_rad, data.estimator_flags,
+            data.failsafe_flags, int(data.flight_mode), int(data.armed))
+    if isinstance(data, Actuators):
+        return mav.vtvl_actuators_encode(
+            data.time_us, data.tvc_pitch_cmd_rad, data.tvc_yaw_cmd_rad, data.main_throttle,
+            data.roll_left_throttle, data.roll_right_throttle, data.tvc_pitch_pwm_us,
+            data.tvc_yaw_pwm_us, data.main_pwm_us, data.roll_left_pwm_us,
+            data.roll_right_pwm_us, data.saturation)
+    if isinstance(data, ControllerRecord):
+        return mav.vtvl_controller_encode(
+            data.time_us, int(data.axis), int(data.loop), data.setpoint, data.measurement,
+            data.error, data.p, data.i, data.d, data.ff, data.output, int(data.saturated))
+    if isinstance(data, Setpoint):
+        return mav.vtvl_setpoint_encode(
+            data.target_system, data.target_component, data.mask, list(data.q), data.roll_rad,
+            data.pitch_rad, data.yaw_rad, data.alt_m, data.east_m, data.north_m, data.throttle)
+    if isinstance(data, TofRange):
+        return mav.vtvl_tof_encode(data.time_us, data.range_m, int(data.valid))
+    if isinstance(data, Power):
+        return mav.vtvl_power_encode(data.time_us, data.voltage_v, data.current_a)
+    if isinstance(data, Imu):
+        a, g, mg = data.accel_body_m_s2, data.gyro_body_rad_s, data.mag_body_gauss
+        return mav.highres_imu_encode(
+            data.time_us, a[0], a[1], a[2], g[0], g[1], g[2], mg[0], mg[1], mg[2],
+            data.abs_pressure_hpa, data.diff_pressure_hpa, data.pressure_alt_m,
+            data.temperature_c, data.fields_updated, data.imu_id)
+    if isinstance(data, Gnss):
+        sats = 255 if data.satellites_visible is None else data.satellites_visible
+        return mav.gps_raw_int_encode(
+            data.time_us, data.fix_type, round(data.lat_deg * 1e7), round(data.lon_deg * 1e7),
+            round(data.alt_msl_m * 1e3), _u16(data.hdop * 100), _u16(data.vdop * 100),
+            _u16(data.ground_speed_m_s * 100), _u16(data.course_deg * 100), sats,
+            h_acc=_i_or(data.h_acc_m, 1e3, 0), v_acc=_i_or(data.v_acc_m, 1e3, 0))
+    if isinstance(data, Attitude):
+        qn = to_ned_quat(data.q)
+        r = data.rates_body_rad_s
+        return mav.attitude_quaternion_encode(
+            data.time_boot_ms, qn[0], qn[1], qn[2], qn[3], r[0], r[1], r[2])
+    if isinstance(data, LocalPosition):
+        p, v = enu_to_ned(data.pos_enu_m), enu_to_ned(data.vel_enu_m_s)
+        return mav.local_position_ned_encode(
+            data.time_boot_ms, p[0], p[1], p[2], v[0], v[1], v[2])
+    if isinstance(data, ServoOutputs):
+        pwm = list(data.pwm_us) + [0] * (16 - len(data.pwm_us))
+        return mav.servo_output_raw_encode(data.time_us, data.port, *pwm[:16])
+    if isinstance(data, Battery):
+        return _encode_battery(mav, data)
+    if isinstance(data, StatusText):
+        return mav.statustext_encode(data.severity, data.text.encode("utf-8")[:50],
+                                     data.id, data.chunk_seq)
+    if isinstance(data, Heartbeat):
+        return mav.heartbeat_encode(data.mav_type, data.autopilot, data.base_mode,
+                                    data.custom_mode, data.system_status)
+    raise TypeError(f"no MAVLink encoding for {type(data).__name__}")
+
+
+def _encode_battery(mav: Any, b: Battery) -> Any:
+    current_ca = _i_or(b.current_a, 100, -1)
+    remaining = _i_or(b.remaining_frac, 100, -1)
+    if b.source == "SYS_STATUS":
+        return mav.sys_status_encode(0, 0, 0, 0, _u16(b.voltage_v * 1e3), current_ca,
+                                     remaining, 0, 0, 0, 0, 0, 0)
+    if b.source != "BATTERY_STATUS":
+        raise ValueError(f"Battery.source must be SYS_STATUS or BATTERY_STATUS, not {b.source!r}")
+    cells_mv = [_u16(v * 1e3) for v in (b.cell_voltages_v or (b.voltage_v,))]
+    if len(cells_mv) > 14:
+        raise ValueError("BATTERY_STATUS carries at most 14 cell voltages")
+    cells_mv += [_U16_UNKNOWN] * (10 - len(cells_mv)) if len(cells_mv) < 10 else []
+    ext = cells_mv[10:] + [0] * (14 - max(10, len(cells_mv)))
+    return mav.battery_status_encode(
+        b.battery_id, 0, 0, _i_or(b.temperature_c, 100, _I16_UNKNOWN), cells_mv[:10],
+        current_ca, _i_or(b.consumed_mah, 1, -1), -1, remaining, voltages_ext=ext)
