@@ -195,7 +195,7 @@
       <field type="uint8_t" name="loop" enum="VTVL_LOOP">Loop of the cascade.</field>
       <field type="float" name="setpoint">Setpoint, in the loop's input unit.</field>
       <field type="float" name="measurement">Measurement, in the loop's input unit.</field>
-      <field type="float" name="error">Error = setpoint - measurement (quaternion error component for attitude).</field>
+      <field type="float" name="error">Error = setpoint - measurement, in the loop's input unit (quaternion error component for attitude).</field>
       <field type="float" name="p">Proportional term, in the loop's output unit.</field>
       <field type="float" name="i">Integral term, in the loop's output unit.</field>
       <field type="float" name="d">Derivative term (on measurement), in the loop's output unit.</field>
