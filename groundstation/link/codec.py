@@ -26,6 +26,17 @@ from dataclasses import dataclass
 from enum import IntEnum
 from typing import Any
 
+# The dialect's enums live in one place (gnc_mirror.enums, checked against the XML);
+# re-exported here so users of the link need one import.
+from groundstation.gnc_mirror.enums import (  # noqa: F401
+    Axis,
+    EstimatorFlags,
+    Failsafe,
+    FlightMode,
+    Loop,
+    Saturation,
+    SetpointMask,
+)
 from groundstation.gnc_mirror.quat import (
     Quat,
     Vec3,
@@ -64,47 +75,6 @@ MAV_STATE_ACTIVE = 4
 
 _U16_UNKNOWN = 0xFFFF
 _I16_UNKNOWN = 0x7FFF
-
-
-class FlightMode(IntEnum):
-    """dialects/vtvl.xml ``VTVL_FLIGHT_MODE`` (carried in HEARTBEAT.custom_mode)."""
-
-    DISARMED = 0
-    ARMED_IDLE = 1
-    ATTITUDE = 2
-    ALT_HOLD = 3
-    POS_HOLD = 4
-    LAND = 5
-    KILL = 6
-
-
-class Axis(IntEnum):
-    """dialects/vtvl.xml ``VTVL_AXIS``."""
-
-    ROLL = 0
-    PITCH = 1
-    YAW = 2
-    ALTITUDE = 3
-    EAST = 4
-    NORTH = 5
-
-
-class Loop(IntEnum):
-    """dialects/vtvl.xml ``VTVL_LOOP``."""
-
-    ANGLE = 0
-    RATE = 1
-    POSITION = 2
-
-
-class SetpointMask(IntEnum):
-    """dialects/vtvl.xml ``VTVL_SETPOINT_MASK`` bits."""
-
-    ATTITUDE_QUAT = 1
-    ATTITUDE_EULER = 2
-    ALTITUDE = 4
-    POSITION = 8
-    THROTTLE = 16
 
 
 def _enum(cls: type[IntEnum], value: int) -> int:
@@ -351,7 +321,8 @@ def _d_state(m: Any) -> VehicleState:
     return VehicleState(
         time_us=int(m.time_usec), pos_enu_m=_t3(m.pos_enu), vel_enu_m_s=_t3(m.vel_enu),
         q=_t4(m.q), rates_body_rad_s=_t3(m.rates_body), tilt_rad=float(m.tilt),
-        estimator_flags=int(m.estimator_flags), failsafe_flags=int(m.failsafe_flags),
+        estimator_flags=EstimatorFlags(m.estimator_flags),
+        failsafe_flags=Failsafe(m.failsafe_flags),
         flight_mode=_enum(FlightMode, m.flight_mode), armed=bool(m.armed))
 
 
@@ -360,7 +331,7 @@ def _d_actuators(m: Any) -> Actuators:
         int(m.time_usec), float(m.tvc_pitch_cmd), float(m.tvc_yaw_cmd), float(m.main_throttle),
         float(m.roll_left_throttle), float(m.roll_right_throttle), int(m.tvc_pitch_pwm),
         int(m.tvc_yaw_pwm), int(m.main_pwm), int(m.roll_left_pwm), int(m.roll_right_pwm),
-        int(m.saturation))
+        Saturation(m.saturation))
 
 
 def _d_controller(m: Any) -> ControllerRecord:
@@ -372,7 +343,7 @@ def _d_controller(m: Any) -> ControllerRecord:
 
 def _d_setpoint(m: Any) -> Setpoint:
     return Setpoint(
-        mask=int(m.mask), q=_t4(m.q), roll_rad=float(m.roll), pitch_rad=float(m.pitch),
+        mask=SetpointMask(m.mask), q=_t4(m.q), roll_rad=float(m.roll), pitch_rad=float(m.pitch),
         yaw_rad=float(m.yaw), alt_m=float(m.alt), east_m=float(m.east), north_m=float(m.north),
         throttle=float(m.throttle), target_system=int(m.target_system),
         target_component=int(m.target_component))

@@ -60,6 +60,8 @@ def same_rotation(a, b, tol=1e-5):
 @pytest.mark.parametrize("cls,prefix", [
     (codec.FlightMode, "VTVL_FLIGHT_MODE_"), (codec.Axis, "VTVL_AXIS_"),
     (codec.Loop, "VTVL_LOOP_"), (codec.SetpointMask, "VTVL_SETPOINT_MASK_"),
+    (codec.Saturation, "VTVL_SATURATION_"), (codec.Failsafe, "VTVL_FAILSAFE_"),
+    (codec.EstimatorFlags, "VTVL_ESTIMATOR_"),
 ])
 def test_enums_match_generated_dialect(cls, prefix):
     generated = {k[len(prefix):]: v for k, v in vars(mavmod).items()
@@ -140,7 +142,9 @@ def test_vehicle_state_round_trip(p, v, q, w, tilt, est, fs, mode, armed, t):
     q = tuple(f32(c) for c in q)
     s = codec.VehicleState(t, p, v, q, w, tilt, est, fs, mode, armed)
     assert wire(s) == s
-    assert isinstance(wire(s).flight_mode, codec.FlightMode)
+    out = wire(s)
+    assert isinstance(out.flight_mode, codec.FlightMode)
+    assert isinstance(out.estimator_flags, codec.EstimatorFlags)
 
 
 def test_actuators_controller_tof_power_setpoint_round_trip():
