@@ -154,7 +154,7 @@ def from_display_angles(roll: float, pitch: float, yaw: float) -> Quat:
 def tilt_rad(q: Quat) -> float:
     """Angle between the body axis x_B and ENU up, rad (0 upright, pi inverted)."""
     w, x, y, z = q
-    up_z = 1.0 - 2.0 * (y * y + z * z)  # z_E component of C(q) (1, 0, 0)
+    up_z = 2.0 * (x * z - w * y)  # z_E component of C(q) (1, 0, 0): row 3, column 1
     return math.acos(max(-1.0, min(1.0, up_z)))
 
 

@@ -1,0 +1,303 @@
+"""AHRS: the paper's IMU-only Madgwick filter, in the paper's frames, done right.
+
+Frames (shared/VEHICLE.md "Frames and state"): the quaternion ``q = (w, x, y, z)``
+rotates body vectors into ENU, body x_B points up the nose, and the earth reference of
+the accelerometer is gravity's reaction along ENU *up*: at rest the accelerometer reads
+``C(q)^T (0, 0, g)``, which is ``(+g, 0, 0)`` upright.
+
+Fixed against the paper's appendix (VEHICLE.md "Known defects"):
+
+1. The filter is initialised from the accelerometer at rest (:func:`quat_from_accel`),
+   not from the identity quaternion, which is 90 deg away from upright in this body frame.
+2. The quaternion integration is inside the update (the appendix closed the function
+   before it).
+
+The signal chain the paper describes (section "Navigation": rest calibration, low-pass
+pre-filter, then Madgwick) is :class:`ImuPreFilter` (axis mapping, bias, low-pass) in
+front of :class:`Madgwick`. Per-sample methods use plain floats and ``math`` only.
+"""
+
+from __future__ import annotations
+
+import math
+
+from .filters import LowPass3
+from .quat import Q_UP, Quat, Vec3, mul, normalize
+
+# --------------------------------------------------------------------------------------
+# Sensor-to-body axis mapping
+# --------------------------------------------------------------------------------------
+
+#: A signed axis permutation: body axis i = sign_i * sensor axis index_i.
+AxisMapping = tuple[tuple[int, float], tuple[int, float], tuple[int, float]]
+
+#: SIL, HIL and the simulator: samples already arrive in body axes (x_B up the nose).
+MAPPING_IDENTITY: AxisMapping = ((0, 1.0), (1, 1.0), (2, 1.0))
+
+#: The reference avionics board: the MPU-9250 sits on a plate across the body tube with
+#: its z axis up the nose (x_B), its x axis to the vehicle's right (y_B) and its y axis
+#: along z_B. Body = (s_z, s_x, s_y), a cyclic (proper, det +1) permutation. This is the
+#: one documented mounting: a board mounted any other way gets its own mapping here,
+#: never sign flips scattered through the code (VEHICLE.md defect 1: leaving the
+#: sensor's z up makes the code's "roll" a tilt axis).
+MAPPING_REFERENCE_BOARD: AxisMapping = ((2, 1.0), (0, 1.0), (1, 1.0))
+
+
+def mapping_determinant(mapping: AxisMapping) -> float:
+    """Determinant of the mapping's signed permutation matrix (+1 for a rotation)."""
+    m = [[0.0, 0.0, 0.0] for _ in range(3)]
+    for row, (col, sign) in enumerate(mapping):
+        m[row][col] = sign
+    return (m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+            - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+            + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]))
+
+
+def check_mapping(mapping: AxisMapping) -> AxisMapping:
+    """Validate a mapping: each sensor axis used once, signs +-1, a proper rotation.
+
+    Raises
+    ------
+    ValueError
+        If the mapping is not a signed permutation with determinant +1 (a reflection
+        would silently flip the handedness of every attitude).
+    """
+    if len(mapping) != 3 or sorted(i for i, _ in mapping) != [0, 1, 2]:
+        raise ValueError(f"axis mapping must use each sensor axis once: {mapping!r}")
+    if any(s not in (1.0, -1.0) for _, s in mapping):
+        raise ValueError(f"axis mapping signs must be +-1: {mapping!r}")
+    if mapping_determinant(mapping) != 1.0:
+        raise ValueError(f"axis mapping is a reflection (det -1): {mapping!r}")
+    return mapping
+
+
+def sensor_to_body(v_sensor: Vec3, mapping: AxisMapping = MAPPING_IDENTITY) -> Vec3:
+    """Map a sensor-axes vector into body axes (x_B up the nose)."""
+    (i0, s0), (i1, s1), (i2, s2) = mapping
+    return (s0 * v_sensor[i0], s1 * v_sensor[i1], s2 * v_sensor[i2])
+
+
+# --------------------------------------------------------------------------------------
+# Initialisation from the accelerometer
+# --------------------------------------------------------------------------------------
+
+def quat_from_accel(accel_m_s2: Vec3, yaw_rad: float = 0.0) -> Quat:
+    """Attitude whose body "up" matches a resting accelerometer reading (defect 1 fix).
+
+    At rest the accelerometer reads the reaction to gravity, ``C(q)^T (0, 0, g)``. The
+    tilt is the shortest rotation taking the measured up direction ``u = a/|a|`` onto
+    x_B; the heading, unobservable without a magnetometer, is given.
+
+    Parameters
+    ----------
+    accel_m_s2
+        Specific force in body axes, m/s^2 (any positive scale).
+    yaw_rad
+        Heading: rotation about ENU up, counter-clockwise seen from above, zero when
+        the tilt-free attitude has y_B = North (VEHICLE.md zero heading). Upright it is
+        the display *roll* angle, since roll is about the long axis.
+
+    Returns
+    -------
+    Quat
+        ``q = R_up(yaw) (x) Q_UP (x) q_swing`` with ``C(q_swing) u = x_B``; upright
+        input gives ``Q_UP`` (never the identity). A zero or non-finite reading gives
+        ``R_up(yaw) (x) Q_UP``.
+    """
+    ax, ay, az = accel_m_s2
+    n = math.sqrt(ax * ax + ay * ay + az * az)
+    if not (n > 1e-9) or not math.isfinite(n):
+        swing: Quat = (1.0, 0.0, 0.0, 0.0)
+    else:
+        ux, uy, uz = ax / n, ay / n, az / n
+        if ux < -1.0 + 1e-9:        # inverted: any half turn about an axis normal to x_B
+            swing = (0.0, 0.0, 1.0, 0.0)
+        else:
+            # shortest rotation u -> x: axis u x x = (0, uz, -uy), (1 + u.x, axis) normalised
+            swing = normalize((1.0 + ux, 0.0, uz, -uy))
+    heading = (math.cos(0.5 * yaw_rad), 0.0, 0.0, math.sin(0.5 * yaw_rad))
+    return normalize(mul(heading, mul(Q_UP, swing)))
+
+
+# --------------------------------------------------------------------------------------
+# Pre-filter: mapping, bias, low-pass (the paper's chain in front of the AHRS)
+# --------------------------------------------------------------------------------------
+
+class ImuPreFilter:
+    """Sensor axes -> body axes, gyro bias removed, first-order low-pass on both.
+
+    The paper low-passes the raw IMU before Madgwick ("the sensor noise is large, so a
+    low-pass filter blocks abnormal data before Madgwick"). The rate loop should use
+    the gyro with as little lag as it tolerates, so the gyro cutoff is separate (and may
+    be ``None``: no filtering).
+
+    Parameters
+    ----------
+    sample_dt_s
+        Nominal sample period, s (500 Hz fast loop: 0.002).
+    gyro_cutoff_hz, accel_cutoff_hz
+        First-order cutoffs, Hz; ``None`` passes the signal through.
+    mapping
+        Sensor-to-body axis mapping (identity in SIL; :data:`MAPPING_REFERENCE_BOARD`
+        on the reference board).
+    """
+
+    def __init__(self, sample_dt_s: float = 0.002, gyro_cutoff_hz: float | None = 80.0,
+                 accel_cutoff_hz: float | None = 20.0,
+                 mapping: AxisMapping = MAPPING_IDENTITY) -> None:
+        self.mapping = check_mapping(mapping)
+        self.gyro_bias_rad_s: Vec3 = (0.0, 0.0, 0.0)
+        self._gyro_lp = (LowPass3(gyro_cutoff_hz, sample_dt_s)
+                         if gyro_cutoff_hz is not None else None)
+        self._accel_lp = (LowPass3(accel_cutoff_hz, sample_dt_s)
+                          if accel_cutoff_hz is not None else None)
+
+    def set_gyro_bias(self, bias_body_rad_s: Vec3) -> None:
+        """Set the body-axes gyro bias subtracted from every sample (rest calibration)."""
+        self.gyro_bias_rad_s = (float(bias_body_rad_s[0]), float(bias_body_rad_s[1]),
+                                float(bias_body_rad_s[2]))
+
+    def reset(self) -> None:
+        if self._gyro_lp is not None:
+            self._gyro_lp.reset()
+        if self._accel_lp is not None:
+            self._accel_lp.reset()
+
+    def apply(self, gyro_sensor_rad_s: Vec3, accel_sensor_m_s2: Vec3) -> tuple[Vec3, Vec3]:
+        """One sample in sensor axes -> (gyro, accel) in body axes, filtered."""
+        g = sensor_to_body(gyro_sensor_rad_s, self.mapping)
+        a = sensor_to_body(accel_sensor_m_s2, self.mapping)
+        b = self.gyro_bias_rad_s
+        g = (g[0] - b[0], g[1] - b[1], g[2] - b[2])
+        if self._gyro_lp is not None:
+            g = self._gyro_lp.update(g)
+        if self._accel_lp is not None:
+            a = self._accel_lp.update(a)
+        return g, a
+
+
+# --------------------------------------------------------------------------------------
+# Madgwick IMU-only
+# --------------------------------------------------------------------------------------
+
+class Madgwick:
+    """Madgwick's IMU-only gradient-descent filter (Madgwick 2010; paper ref. [6]).
+
+    ``q_dot = 1/2 q (x) (0, omega) - beta * grad f / |grad f|`` with
+    ``f(q) = C(q)^T e_up - a/|a|``, integrated by Euler and normalised every step, which
+    is the paper's ``madgwickUpdateIMU`` with the integration inside the function.
+
+    Parameters
+    ----------
+    beta
+        Gradient step gain, rad/s (paper: 0.08).
+    accel_reject_m_s2
+        Skip the accelerometer correction (gyro only) when ``| |a| - g |`` exceeds this,
+        m/s^2. ``math.inf`` (default) is the paper's behaviour: always correct.
+    gravity_m_s2
+        Magnitude the rejection compares against.
+
+    Attributes
+    ----------
+    q : Quat
+        Body -> ENU attitude. Starts at ``Q_UP``; call :meth:`init_from_accel` at rest.
+    accel_used : bool
+        Whether the last update applied the accelerometer correction.
+    """
+
+    kind = "madgwick"
+
+    def __init__(self, beta: float = 0.08, accel_reject_m_s2: float = math.inf,
+                 gravity_m_s2: float = 9.80665) -> None:
+        self.beta = float(beta)
+        self.accel_reject_m_s2 = float(accel_reject_m_s2)
+        self.gravity_m_s2 = float(gravity_m_s2)
+        self.q: Quat = Q_UP
+        self.accel_used = False
+        self.initialised = False
+
+    def init_from_accel(self, accel_m_s2: Vec3, yaw_rad: float = 0.0) -> None:
+        """Set ``q`` from a resting accelerometer reading (see :func:`quat_from_accel`)."""
+        self.q = quat_from_accel(accel_m_s2, yaw_rad)
+        self.initialised = True
+
+    def reset(self, q: Quat = Q_UP) -> None:
+        self.q = normalize(q)
+
+    def update(self, gyro_rad_s: Vec3, accel_m_s2: Vec3, dt_s: float) -> Quat:
+        """One filter step; returns the new ``q``.
+
+        Parameters
+        ----------
+        gyro_rad_s
+            Body rates (p, q, r), rad/s, bias removed.
+        accel_m_s2
+            Specific force, body axes, m/s^2 (any scale: it is normalised).
+        dt_s
+            Step, s. Non-finite inputs leave ``q`` unchanged.
+        """
+        q1, q2, q3, q4 = self.q
+        gx, gy, gz = gyro_rad_s
+        ax, ay, az = accel_m_s2
+        if not (math.isfinite(gx) and math.isfinite(gy) and math.isfinite(gz)
+                and math.isfinite(dt_s) and dt_s > 0.0):
+            self.accel_used = False
+            return self.q
+
+        # gyro rate of change of q: 1/2 q (x) (0, omega)
+        qd1 = 0.5 * (-q2 * gx - q3 * gy - q4 * gz)
+        qd2 = 0.5 * (q1 * gx + q3 * gz - q4 * gy)
+        qd3 = 0.5 * (q1 * gy - q2 * gz + q4 * gx)
+        qd4 = 0.5 * (q1 * gz + q2 * gy - q3 * gx)
+
+        n = math.sqrt(ax * ax + ay * ay + az * az)
+        use_accel = (n > 1e-9 and math.isfinite(n)
+                     and abs(n - self.gravity_m_s2) <= self.accel_reject_m_s2)
+        if use_accel:
+            inv = 1.0 / n
+            ax *= inv
+            ay *= inv
+            az *= inv
+            # objective f = C(q)^T e_up - a  (third row of C(q), the paper's f1..f3)
+            f1 = 2.0 * (q2 * q4 - q1 * q3) - ax
+            f2 = 2.0 * (q1 * q2 + q3 * q4) - ay
+            f3 = 2.0 * (0.5 - q2 * q2 - q3 * q3) - az
+            # gradient J^T f
+            s1 = -2.0 * q3 * f1 + 2.0 * q2 * f2
+            s2 = 2.0 * q4 * f1 + 2.0 * q1 * f2 - 4.0 * q2 * f3
+            s3 = -2.0 * q1 * f1 + 2.0 * q4 * f2 - 4.0 * q3 * f3
+            s4 = 2.0 * q2 * f1 + 2.0 * q3 * f2
+            sn = math.sqrt(s1 * s1 + s2 * s2 + s3 * s3 + s4 * s4)
+            if sn > 1e-12:
+                k = self.beta / sn
+                qd1 -= k * s1
+                qd2 -= k * s2
+                qd3 -= k * s3
+                qd4 -= k * s4
+            else:
+                use_accel = False
+        self.accel_used = use_accel
+
+        q1 += qd1 * dt_s
+        q2 += qd2 * dt_s
+        q3 += qd3 * dt_s
+        q4 += qd4 * dt_s
+        qn = math.sqrt(q1 * q1 + q2 * q2 + q3 * q3 + q4 * q4)
+        if qn > 1e-12 and math.isfinite(qn):
+            inv = 1.0 / qn
+            self.q = (q1 * inv, q2 * inv, q3 * inv, q4 * inv)
+        return self.q
+
+
+def create_ahrs(kind: str = "madgwick", **params):
+    """The selectable attitude estimator: ``"madgwick"`` (paper) or ``"mekf"``.
+
+    Both share the interface ``q``, ``init_from_accel(accel, yaw_rad)``,
+    ``update(gyro, accel, dt_s) -> q``; the MEKF also has ``bias_rad_s``.
+    """
+    if kind == "madgwick":
+        return Madgwick(**params)
+    if kind == "mekf":
+        from .mekf import Mekf
+        return Mekf(**params)
+    raise ValueError(f"unknown AHRS kind {kind!r} (madgwick, mekf)")

@@ -1,0 +1,236 @@
+"""Multiplicative extended Kalman filter: attitude and gyro bias from gyro + accelerometer.
+
+The paper names Kalman-filter fusion as future work; this is that estimator, with the
+same interface as :class:`~groundstation.gnc_mirror.ahrs.Madgwick` so the two can be
+selected (``ahrs.create_ahrs("mekf")``) and compared on the same data.
+
+Formulation (Markley & Crassidis, *Fundamentals of Spacecraft Attitude Determination
+and Control*, 2014, sec. 6.2; the "MEKF" of PX4's EKF2 attitude part):
+
+* Nominal state: ``q`` (body -> ENU, scalar first, VEHICLE.md) and gyro bias ``b``
+  (body axes, rad/s). Gyro model ``omega_m = omega + b + n_g``, ``b_dot = n_b``.
+* Error state ``dx = (dtheta, db)`` with ``q_true = q (x) exp(dtheta / 2)`` (body-frame
+  error), so ``dtheta_dot = -[omega x] dtheta - db - n_g``.
+* Measurement: the normalised accelerometer reads ENU up in body axes,
+  ``u(q) = C(q)^T e_up``; ``u_true ~ u + [u x] dtheta``, so ``H = [[u x], 0]``. The
+  three rows are applied as sequential scalar updates (R diagonal), which is exact for
+  a linear update and avoids a 3x3 inverse.
+* Measurement noise grows with ``| |a| - g |`` (linear acceleration is not gravity).
+
+Heading (rotation about ENU up) is unobservable without a magnetometer, as for
+Madgwick; its variance grows with gyro noise and is capped. Per-sample methods are plain
+floats and ``math``.
+"""
+
+from __future__ import annotations
+
+import math
+
+from .ahrs import quat_from_accel
+from .quat import Q_UP, Quat, Vec3, from_rotvec, mul, normalize
+
+
+def _zeros6() -> list[list[float]]:
+    return [[0.0] * 6 for _ in range(6)]
+
+
+class Mekf:
+    """Attitude + gyro-bias MEKF (see module docstring).
+
+    Parameters
+    ----------
+    gyro_noise_rad_s_rthz
+        Gyro white-noise density used for propagation, rad/s/sqrt(Hz). The MPU-9250's
+        is 1.7e-4 (0.01 deg/s/sqrt Hz); the default is larger to cover vibration.
+    gyro_bias_rw_rad_s2_rthz
+        Bias random-walk density, rad/s^2/sqrt(Hz).
+    accel_noise_m_s2
+        Accelerometer noise per sample including unmodelled vibration, m/s^2.
+    accel_dynamic_gain
+        Extra measurement sigma per m/s^2 of ``| |a| - g |`` (linear acceleration).
+    accel_reject_m_s2
+        Skip the accelerometer update entirely beyond this ``| |a| - g |``, m/s^2.
+    init_attitude_sigma_rad, init_bias_sigma_rad_s
+        Initial 1-sigma of tilt error and of gyro bias (VEHICLE.md: 1 deg/s initial).
+    bias_limit_rad_s
+        Clamp on each bias component, rad/s.
+    heading_sigma_max_rad
+        Cap on the attitude variance (keeps the unobservable heading bounded).
+    gravity_m_s2
+        Magnitude of gravity for the dynamic-acceleration test.
+
+    Attributes
+    ----------
+    q : Quat
+        Body -> ENU attitude estimate.
+    bias_rad_s : Vec3
+        Gyro bias estimate, body axes, rad/s (subtracted from the gyro in ``update``).
+    P : list[list[float]]
+        6x6 error covariance, ``(dtheta, db)``.
+    """
+
+    kind = "mekf"
+
+    def __init__(self, gyro_noise_rad_s_rthz: float = 2e-3,
+                 gyro_bias_rw_rad_s2_rthz: float = 1e-4,
+                 accel_noise_m_s2: float = 0.5,
+                 accel_dynamic_gain: float = 1.0,
+                 accel_reject_m_s2: float = 4.0,
+                 init_attitude_sigma_rad: float = 0.1,
+                 init_bias_sigma_rad_s: float = math.radians(2.0),
+                 bias_limit_rad_s: float = math.radians(10.0),
+                 heading_sigma_max_rad: float = math.pi,
+                 gravity_m_s2: float = 9.80665) -> None:
+        self.gyro_noise_rad_s_rthz = float(gyro_noise_rad_s_rthz)
+        self.gyro_bias_rw_rad_s2_rthz = float(gyro_bias_rw_rad_s2_rthz)
+        self.accel_noise_m_s2 = float(accel_noise_m_s2)
+        self.accel_dynamic_gain = float(accel_dynamic_gain)
+        self.accel_reject_m_s2 = float(accel_reject_m_s2)
+        self.init_attitude_sigma_rad = float(init_attitude_sigma_rad)
+        self.init_bias_sigma_rad_s = float(init_bias_sigma_rad_s)
+        self.bias_limit_rad_s = float(bias_limit_rad_s)
+        self.heading_sigma_max_rad = float(heading_sigma_max_rad)
+        self.gravity_m_s2 = float(gravity_m_s2)
+        self.q: Quat = Q_UP
+        self.bias_rad_s: Vec3 = (0.0, 0.0, 0.0)
+        self.accel_used = False
+        self.initialised = False
+        self.P = _zeros6()
+        self._reset_covariance()
+
+    # ----------------------------------------------------------------------------------
+    def _reset_covariance(self) -> None:
+        self.P = _zeros6()
+        sa = self.init_attitude_sigma_rad ** 2
+        sb = self.init_bias_sigma_rad_s ** 2
+        for i in range(3):
+            self.P[i][i] = sa
+            self.P[i + 3][i + 3] = sb
+
+    def init_from_accel(self, accel_m_s2: Vec3, yaw_rad: float = 0.0) -> None:
+        """Set ``q`` from a resting accelerometer reading; reset the covariance."""
+        self.q = quat_from_accel(accel_m_s2, yaw_rad)
+        self._reset_covariance()
+        self.initialised = True
+
+    def reset(self, q: Quat = Q_UP, bias_rad_s: Vec3 = (0.0, 0.0, 0.0)) -> None:
+        self.q = normalize(q)
+        self.bias_rad_s = (float(bias_rad_s[0]), float(bias_rad_s[1]), float(bias_rad_s[2]))
+        self._reset_covariance()
+
+    @property
+    def attitude_sigma_rad(self) -> Vec3:
+        """1-sigma of the body-frame attitude error, rad."""
+        return (math.sqrt(self.P[0][0]), math.sqrt(self.P[1][1]), math.sqrt(self.P[2][2]))
+
+    @property
+    def bias_sigma_rad_s(self) -> Vec3:
+        return (math.sqrt(self.P[3][3]), math.sqrt(self.P[4][4]), math.sqrt(self.P[5][5]))
+
+    # ----------------------------------------------------------------------------------
+    def _propagate(self, w: Vec3, dt: float) -> None:
+        """``P <- Phi P Phi^T + Q`` with ``Phi = [[I - [w x] dt, -I dt], [0, I]]``."""
+        P = self.P
+        wx, wy, wz = w[0] * dt, w[1] * dt, w[2] * dt
+        # M = I - [w x] dt
+        M = ((1.0, wz, -wy), (-wz, 1.0, wx), (wy, -wx, 1.0))
+        A = [row[0:3] for row in P[0:3]]
+        B = [row[3:6] for row in P[0:3]]
+        D = [row[3:6] for row in P[3:6]]
+        # MA = M A ; MB = M B
+        MA = [[M[i][0] * A[0][j] + M[i][1] * A[1][j] + M[i][2] * A[2][j] for j in range(3)]
+              for i in range(3)]
+        MB = [[M[i][0] * B[0][j] + M[i][1] * B[1][j] + M[i][2] * B[2][j] for j in range(3)]
+              for i in range(3)]
+        dt2 = dt * dt
+        qa = self.gyro_noise_rad_s_rthz ** 2 * dt
+        qb = self.gyro_bias_rw_rad_s2_rthz ** 2 * dt
+        for i in range(3):
+            for j in range(3):
+                # A' = M A M^T - dt (M B + (M B)^T) + dt^2 D
+                a = (MA[i][0] * M[j][0] + MA[i][1] * M[j][1] + MA[i][2] * M[j][2]
+                     - dt * (MB[i][j] + MB[j][i]) + dt2 * D[i][j])
+                P[i][j] = a
+                # B' = M B - dt D
+                b = MB[i][j] - dt * D[i][j]
+                P[i][j + 3] = b
+                P[j + 3][i] = b
+            P[i][i] += qa
+            P[i + 3][i + 3] += qb
+        cap = self.heading_sigma_max_rad ** 2
+        for i in range(3):
+            if P[i][i] > cap:
+                s = math.sqrt(cap / P[i][i])
+                for j in range(6):
+                    P[i][j] *= s
+                    P[j][i] *= s
+
+    def update(self, gyro_rad_s: Vec3, accel_m_s2: Vec3, dt_s: float) -> Quat:
+        """Propagate with the bias-corrected gyro, then correct with the accelerometer.
+
+        Parameters
+        ----------
+        gyro_rad_s
+            Measured body rates, rad/s (bias included: the filter removes its estimate).
+        accel_m_s2
+            Specific force, body axes, m/s^2.
+        dt_s
+            Step, s. Non-finite gyro or dt leaves the state unchanged.
+        """
+        gx, gy, gz = gyro_rad_s
+        if not (math.isfinite(gx) and math.isfinite(gy) and math.isfinite(gz)
+                and math.isfinite(dt_s) and dt_s > 0.0):
+            self.accel_used = False
+            return self.q
+        b = self.bias_rad_s
+        w = (gx - b[0], gy - b[1], gz - b[2])
+        self.q = normalize(mul(self.q, from_rotvec((w[0] * dt_s, w[1] * dt_s, w[2] * dt_s))))
+        self._propagate(w, dt_s)
+
+        ax, ay, az = accel_m_s2
+        n = math.sqrt(ax * ax + ay * ay + az * az)
+        dev = abs(n - self.gravity_m_s2) if math.isfinite(n) else math.inf
+        if not (n > 1e-6) or dev > self.accel_reject_m_s2:
+            self.accel_used = False
+            return self.q
+        self.accel_used = True
+        zx, zy, zz = ax / n, ay / n, az / n
+        qw, qx, qy, qz = self.q
+        # u = C(q)^T e_up, the third row of C(q)
+        ux = 2.0 * (qx * qz - qw * qy)
+        uy = 2.0 * (qy * qz + qw * qx)
+        uz = 1.0 - 2.0 * (qx * qx + qy * qy)
+        sigma = (self.accel_noise_m_s2 + self.accel_dynamic_gain * dev) / self.gravity_m_s2
+        r_var = sigma * sigma
+        # rows of [u x]
+        rows = ((0.0, -uz, uy), (uz, 0.0, -ux), (-uy, ux, 0.0))
+        innov = (zx - ux, zy - uy, zz - uz)
+        P = self.P
+        dx = [0.0] * 6
+        for k in range(3):
+            h0, h1, h2 = rows[k]
+            # PHt = P[:, 0:3] h
+            pht = [P[i][0] * h0 + P[i][1] * h1 + P[i][2] * h2 for i in range(6)]
+            s = h0 * pht[0] + h1 * pht[1] + h2 * pht[2] + r_var
+            if not (s > 0.0):
+                continue
+            inv_s = 1.0 / s
+            resid = innov[k] - (h0 * dx[0] + h1 * dx[1] + h2 * dx[2])
+            for i in range(6):
+                ki = pht[i] * inv_s
+                dx[i] += ki * resid
+                row = P[i]
+                for j in range(6):
+                    row[j] -= ki * pht[j]
+        # symmetrise (rounding) and inject the error into the nominal state
+        for i in range(6):
+            for j in range(i + 1, 6):
+                m = 0.5 * (P[i][j] + P[j][i])
+                P[i][j] = m
+                P[j][i] = m
+        self.q = normalize(mul(self.q, from_rotvec((dx[0], dx[1], dx[2]))))
+        lim = self.bias_limit_rad_s
+        self.bias_rad_s = (max(-lim, min(lim, b[0] + dx[3])),
+                           max(-lim, min(lim, b[1] + dx[4])),
+                           max(-lim, min(lim, b[2] + dx[5])))
+        return self.q
