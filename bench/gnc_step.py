@@ -1,0 +1,134 @@
+"""Fast-loop cost in plain Python floats, against one bare Madgwick update in the same run.
+
+Issue 3 target: the whole 500 Hz fast-loop step (AHRS, control, mixer, failsafe checks)
+costs at most 8x one bare Madgwick update measured in the same run. Times are the
+minimum over several repeats of the mean over many calls (the minimum is the least
+disturbed by the other processes sharing the CPU), in microseconds per call.
+
+Usage: ``python bench/gnc_step.py [--iterations N] [--repeats R]``.
+
+Layout (two owners, coordinate through this file):
+
+* baseline (estimation): :func:`time_madgwick_us`, :func:`time_mekf_us`,
+  :func:`time_navigator_predict_us`;
+* fast-loop step (control / scheduler): :func:`time_fast_step_us` — replace its body
+  with the ``FlightSoftware.step`` timing; it returns ``None`` until then.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from collections.abc import Callable
+
+from groundstation.gnc_mirror.ahrs import Madgwick
+from groundstation.gnc_mirror.mekf import Mekf
+from groundstation.gnc_mirror.navigation import Navigator
+from groundstation.gnc_mirror.quat import Q_UP
+
+TARGET_RATIO = 8.0
+DT_S = 0.002
+
+
+def _samples(n: int = 256):
+    """A fixed cycle of plausible hover samples (gyro rad/s, accel m/s^2), no RNG cost."""
+    out = []
+    for i in range(n):
+        t = i * DT_S
+        g = (0.05 * math.sin(7.0 * t), 0.3 * math.sin(3.0 * t), -0.2 * math.cos(2.0 * t))
+        a = (9.81 + 0.3 * math.sin(11.0 * t), 0.2 * math.cos(5.0 * t), -0.1 * math.sin(13.0 * t))
+        out.append((g, a))
+    return out
+
+
+def min_mean_us(call: Callable[[int], None], iterations: int, repeats: int) -> float:
+    """Min over ``repeats`` of the mean time per call of ``call(i)`` for i < iterations, us."""
+    best = math.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for i in range(iterations):
+            call(i)
+        best = min(best, (time.perf_counter() - t0) / iterations)
+    return best * 1e6
+
+
+def time_madgwick_us(iterations: int = 20000, repeats: int = 5) -> float:
+    """One bare :meth:`Madgwick.update` (gyro + accel correction), us per call."""
+    f = Madgwick(beta=0.08)
+    f.init_from_accel((9.81, 0.0, 0.0))
+    s = _samples()
+    m = len(s) - 1
+    upd = f.update
+
+    def call(i: int) -> None:
+        g, a = s[i & m]
+        upd(g, a, DT_S)
+
+    return min_mean_us(call, iterations, repeats)
+
+
+def time_mekf_us(iterations: int = 5000, repeats: int = 3) -> float:
+    """One :meth:`Mekf.update` (propagate + 3 scalar accel updates), us per call."""
+    f = Mekf()
+    f.init_from_accel((9.81, 0.0, 0.0))
+    s = _samples()
+    m = len(s) - 1
+    upd = f.update
+
+    def call(i: int) -> None:
+        g, a = s[i & m]
+        upd(g, a, DT_S)
+
+    return min_mean_us(call, iterations, repeats)
+
+
+def time_navigator_predict_us(iterations: int = 20000, repeats: int = 5) -> float:
+    """One :meth:`Navigator.predict` (rotate, remove g, integrate), us per call."""
+    nav = Navigator()
+    s = _samples()
+    m = len(s) - 1
+    pred = nav.predict
+
+    def call(i: int) -> None:
+        pred(Q_UP, s[i & m][1], DT_S)
+
+    return min_mean_us(call, iterations, repeats)
+
+
+# --------------------------------------------------------------------------------------
+# Fast-loop step timing: owned by the control/scheduler side (FlightSoftware.step).
+# --------------------------------------------------------------------------------------
+def time_fast_step_us(iterations: int = 20000, repeats: int = 5) -> float | None:
+    """One full 500 Hz ``FlightSoftware.step`` (AHRS, control, mixer, failsafes), us.
+
+    Placeholder: returns ``None`` until the scheduler exists; replace this body.
+    """
+    return None
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--iterations", type=int, default=20000)
+    p.add_argument("--repeats", type=int, default=5)
+    args = p.parse_args(argv)
+    n, r = args.iterations, args.repeats
+
+    madgwick = time_madgwick_us(n, r)
+    print(f"madgwick update        {madgwick:8.2f} us/call  (baseline)")
+    mekf = time_mekf_us(max(1000, n // 4), max(1, r - 2))
+    print(f"mekf update            {mekf:8.2f} us/call  ({mekf / madgwick:5.1f}x madgwick)")
+    nav = time_navigator_predict_us(n, r)
+    print(f"navigator predict      {nav:8.2f} us/call  ({nav / madgwick:5.1f}x madgwick)")
+    step = time_fast_step_us(n, r)
+    if step is None:
+        print("fast-loop step         (not yet timed: FlightSoftware.step pending)")
+    else:
+        ratio = step / madgwick
+        verdict = "OK" if ratio <= TARGET_RATIO else "OVER TARGET"
+        print(f"fast-loop step         {step:8.2f} us/call  ({ratio:5.1f}x madgwick, "
+              f"target <= {TARGET_RATIO:.0f}x: {verdict})")
+
+
+if __name__ == "__main__":
+    main()
