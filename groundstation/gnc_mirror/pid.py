@@ -1,0 +1,156 @@
+"""PID with derivative on measurement, derivative low-pass, clamped conditional integrator.
+
+The controller shape of shared/ARCHITECTURE.md: configure gains, then
+``update(...) -> (output, info)``; :class:`PidInfo` carries the terms with the field
+names of the dialect's VTVL_CONTROLLER (like ArduPilot's ``AC_PID`` + ``AP_PIDInfo``).
+
+Per step, with ``e = setpoint - measurement``:
+
+* ``P = kp e``
+* ``D = kd * lpf(-d(measurement)/dt)`` -- on the measurement, so a setpoint step gives no
+  derivative kick; the measurement's rate may be given directly (e.g. a velocity
+  estimate for a position loop) instead of being differenced.
+* ``output = clamp(P + I + D + ff, out_min, out_max)``, using the integral accumulated up
+  to the previous step.
+* Then the integrator advances by ``ki e dt`` only if the output was not clamped, or the
+  step would move it back from the clamp (conditional integration), and is clamped to
+  ``+-i_max``. The integral is kept in output units, so changing ``ki`` never bumps it.
+* Non-finite inputs or ``dt_s <= 0``: nothing changes, the last good output is returned
+  and ``info.valid`` is False.
+
+Plain floats and ``math``: this runs six times per 500 Hz step.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+_INF = math.inf
+
+
+@dataclass(slots=True)
+class PidInfo:
+    """One update's terms (VTVL_CONTROLLER fields), in the loop's units."""
+
+    setpoint: float = 0.0
+    measurement: float = 0.0
+    error: float = 0.0
+    p: float = 0.0
+    i: float = 0.0
+    d: float = 0.0
+    ff: float = 0.0
+    output: float = 0.0
+    saturated: bool = False
+    valid: bool = True          # False: a non-finite input was ignored, output held
+
+
+class Pid:
+    """Scalar PID (module docstring).
+
+    Parameters
+    ----------
+    kp, ki, kd : gains in the loop's units (output per error, per error s, per error/s).
+    i_max : clamp of the integral term's magnitude, output units.
+    out_min, out_max : output clamp.
+    d_lpf_hz : first-order low-pass cutoff on the derivative; ``None``/``<= 0`` = off.
+    """
+
+    __slots__ = ("kp", "ki", "kd", "i_max", "out_min", "out_max", "d_lpf_hz",
+                 "integral", "d_filtered", "prev_measurement", "output", "initialised",
+                 "_alpha_dt", "_alpha")
+
+    def __init__(self, kp: float = 0.0, ki: float = 0.0, kd: float = 0.0,
+                 i_max: float = _INF, out_min: float = -_INF, out_max: float = _INF,
+                 d_lpf_hz: float | None = None) -> None:
+        self.kp, self.ki, self.kd = float(kp), float(ki), float(kd)
+        self.i_max = float(i_max)
+        self.out_min, self.out_max = float(out_min), float(out_max)
+        self.d_lpf_hz = d_lpf_hz
+        self._alpha_dt = -1.0
+        self._alpha = 1.0
+        self.reset()
+
+    def configure(self, kp: float, ki: float, kd: float, i_max: float | None = None,
+                  out_min: float | None = None, out_max: float | None = None,
+                  d_lpf_hz: float | None = None) -> None:
+        """Change gains and limits without touching the state (integral re-clamped)."""
+        self.kp, self.ki, self.kd = float(kp), float(ki), float(kd)
+        if i_max is not None:
+            self.i_max = float(i_max)
+        if out_min is not None:
+            self.out_min = float(out_min)
+        if out_max is not None:
+            self.out_max = float(out_max)
+        if d_lpf_hz is not None:
+            self.d_lpf_hz = d_lpf_hz
+            self._alpha_dt = -1.0
+        self.integral = min(self.i_max, max(-self.i_max, self.integral))
+
+    def set_limits(self, out_min: float, out_max: float) -> None:
+        """Output clamp (e.g. the roll fans' one-directional authority, per step)."""
+        self.out_min = out_min
+        self.out_max = out_max
+
+    def reset(self, integral: float = 0.0) -> None:
+        """Forget the history (derivative restarts without a kick)."""
+        self.integral = min(self.i_max, max(-self.i_max, float(integral)))
+        self.d_filtered = 0.0
+        self.prev_measurement = 0.0
+        self.output = 0.0
+        self.initialised = False
+
+    def update(self, setpoint: float, measurement: float, dt_s: float, ff: float = 0.0,
+               measurement_rate: float | None = None) -> tuple[float, PidInfo]:
+        """One step: returns ``(output, info)`` (module docstring for the algorithm)."""
+        rate_ok = measurement_rate is None or math.isfinite(measurement_rate)
+        if not (math.isfinite(setpoint) and math.isfinite(measurement) and math.isfinite(ff)
+                and rate_ok and dt_s > 0.0 and math.isfinite(dt_s)):
+            return self.output, PidInfo(setpoint, measurement, 0.0, 0.0, self.integral, 0.0,
+                                        0.0, self.output, False, False)
+        error = setpoint - measurement
+        p = self.kp * error
+
+        if measurement_rate is not None:
+            raw_d = -measurement_rate
+        elif self.initialised:
+            raw_d = -(measurement - self.prev_measurement) / dt_s
+        else:
+            raw_d = 0.0
+        if self.d_lpf_hz is not None and self.d_lpf_hz > 0.0:
+            if dt_s != self._alpha_dt:
+                self._alpha = 1.0 - math.exp(-2.0 * math.pi * self.d_lpf_hz * dt_s)
+                self._alpha_dt = dt_s
+            if self.initialised:
+                self.d_filtered += self._alpha * (raw_d - self.d_filtered)
+            else:
+                self.d_filtered = raw_d
+        else:
+            self.d_filtered = raw_d
+        d = self.kd * self.d_filtered
+
+        i = self.integral
+        unsat = p + i + d + ff
+        if unsat > self.out_max:
+            out = self.out_max
+        elif unsat < self.out_min:
+            out = self.out_min
+        else:
+            out = unsat
+        saturated = out != unsat
+
+        di = self.ki * error * dt_s
+        if not saturated or (unsat > self.out_max and di < 0.0) or \
+                (unsat < self.out_min and di > 0.0):
+            i += di
+            if i > self.i_max:
+                i = self.i_max
+            elif i < -self.i_max:
+                i = -self.i_max
+            self.integral = i
+
+        self.prev_measurement = measurement
+        self.initialised = True
+        self.output = out
+        return out, PidInfo(setpoint, measurement, error, p, self.integral, d, ff, out,
+                            saturated, True)
