@@ -23,6 +23,12 @@ def _root() -> None:
 from groundstation.commands.dialect_cmd import dialect_command  # noqa: E402
 
 app.command("dialect")(dialect_command)
+from groundstation.commands.link_cmd import link_app  # noqa: E402
+
+app.add_typer(link_app, name="link")
+from groundstation.commands.sizing_cmd import sizing_app  # noqa: E402
+
+app.add_typer(sizing_app, name="sizing")
 
 
 def main() -> None:  # pragma: no cover - console entry
