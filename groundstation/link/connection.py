@@ -134,7 +134,7 @@ class Connection:
         self._parser = FrameParser(self.mav, self.module.mavlink_map, self.stats)
         self.closed = False
         self.events: list[LinkEvent] = []   # every event so far, newest last
-        now = self.clock.now_s()
+        now = self.started_s = self.clock.now_s()
         self._next_heartbeat_s = now
         self._next_timesync_s = now
         if signing is not None:
@@ -242,6 +242,7 @@ class Connection:
         snap["transport_up"] = self.transport.connected
         snap["presence"] = self.presence.snapshot()
         snap["time_s"] = self.clock.now_s()
+        snap["elapsed_s"] = snap["time_s"] - self.started_s
         return snap
 
     @property
