@@ -111,6 +111,11 @@ class VehicleDescription:
     def battery_nominal_v(self) -> float:
         return self.battery_cells * 3.7
 
+    @property
+    def rotor_inertia_kg_m2(self) -> float:
+        """Main fan rotor inertia about its axis, solid disc 1/2 m r^2 (paper's assumption)."""
+        return 0.5 * self.rotor_mass_kg * self.rotor_radius_m ** 2
+
     def with_changes(self, **changes) -> VehicleDescription:
         return replace(self, **changes)
 

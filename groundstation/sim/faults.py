@@ -1,0 +1,100 @@
+"""Fault injection: a schedule of (start_s, end_s, kind, args) switched on the sim clock.
+
+Kinds and their args (issue 4 "Fault injection"):
+
+``imu_freeze``     IMU keeps sending its last sample's values (new timestamps).
+``imu_dropout``    no IMU samples at all.
+``gnss_loss``      GNSS samples say ``fix=False`` (lat/lon hold the last fix).
+``tof_invalid``    ToF samples say ``valid=False``.
+``servo_stuck``    ``{"axis": "pitch" | "yaw" | "both"}`` (default both): the horn stays
+                   where it is.
+``thrust_loss``    ``{"factor": f}`` (default 0.5): main thrust scaled by f (rotor speed
+                   by sqrt f, so shaft torque and power follow).
+``link_drop``      a flag only: :attr:`FaultState.link_drop` for the link adapter.
+
+``end_s`` of ``None`` or ``inf`` means "until the end".
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+FAULT_KINDS = ("imu_freeze", "imu_dropout", "gnss_loss", "tof_invalid", "servo_stuck",
+               "thrust_loss", "link_drop")
+
+
+@dataclass(frozen=True)
+class Fault:
+    """One scheduled fault, active for ``start_s <= t < end_s``."""
+
+    start_s: float
+    end_s: float | None
+    kind: str
+    args: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.kind not in FAULT_KINDS:
+            raise ValueError(f"unknown fault kind {self.kind!r}; known: {FAULT_KINDS}")
+        if self.kind == "servo_stuck" and self.args.get("axis", "both") not in (
+                "pitch", "yaw", "both"):
+            raise ValueError("servo_stuck axis must be 'pitch', 'yaw' or 'both'")
+        end = math.inf if self.end_s is None else self.end_s
+        if not end > self.start_s:
+            raise ValueError("fault end_s must be after start_s")
+
+    @property
+    def start_us(self) -> int:
+        return int(round(self.start_s * 1e6))
+
+    @property
+    def end_us(self) -> float:
+        return math.inf if self.end_s is None or math.isinf(self.end_s) else int(
+            round(self.end_s * 1e6))
+
+
+class FaultState:
+    """The faults active now; :meth:`update` is cheap between schedule edges."""
+
+    __slots__ = ("faults", "imu_freeze", "imu_dropout", "gnss_loss", "tof_invalid",
+                 "servo_stuck_pitch", "servo_stuck_yaw", "thrust_factor", "link_drop",
+                 "next_edge_us", "_edges", "active")
+
+    def __init__(self, faults: list[Fault] | tuple[Fault, ...] = ()) -> None:
+        self.faults = tuple(faults)
+        edges = set()
+        for f in self.faults:
+            edges.add(f.start_us)
+            if not math.isinf(f.end_us):
+                edges.add(f.end_us)
+        self._edges = sorted(edges)
+        self._set([])
+        self.next_edge_us = self._edges[0] if self._edges else math.inf
+
+    def _set(self, active: list[Fault]) -> None:
+        self.active = tuple(active)
+        kinds = {f.kind for f in active}
+        self.imu_freeze = "imu_freeze" in kinds
+        self.imu_dropout = "imu_dropout" in kinds
+        self.gnss_loss = "gnss_loss" in kinds
+        self.tof_invalid = "tof_invalid" in kinds
+        self.link_drop = "link_drop" in kinds
+        self.servo_stuck_pitch = self.servo_stuck_yaw = False
+        self.thrust_factor = 1.0
+        for f in active:
+            if f.kind == "servo_stuck":
+                axis = f.args.get("axis", "both")
+                self.servo_stuck_pitch |= axis in ("pitch", "both")
+                self.servo_stuck_yaw |= axis in ("yaw", "both")
+            elif f.kind == "thrust_loss":
+                self.thrust_factor *= float(f.args.get("factor", 0.5))
+
+    def update(self, t_us: int) -> bool:
+        """Switch faults at ``t_us``; True when the active set changed."""
+        if t_us < self.next_edge_us:
+            return False
+        self._set([f for f in self.faults if f.start_us <= t_us < f.end_us])
+        later = [e for e in self._edges if e > t_us]
+        self.next_edge_us = later[0] if later else math.inf
+        return True
