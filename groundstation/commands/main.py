@@ -29,6 +29,9 @@ app.add_typer(link_app, name="link")
 from groundstation.commands.sizing_cmd import sizing_app  # noqa: E402
 
 app.add_typer(sizing_app, name="sizing")
+from groundstation.commands.log_cmd import log_app  # noqa: E402
+
+app.add_typer(log_app, name="log")
 
 
 def main() -> None:  # pragma: no cover - console entry

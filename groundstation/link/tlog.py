@@ -475,13 +475,16 @@ class TlogIndex:
         return out
 
 
-def index_tlog(path: str | os.PathLike[str], *, warn: bool = True) -> TlogIndex:
-    """Index a log without decoding it (the fast path for replay and analysis)."""
+def index_tlog(path: str | os.PathLike[str], *, warn: bool = True,
+               verify: bool = False) -> TlogIndex:
+    """Index a log without keeping decoded messages (the fast path for replay and
+    analysis). ``verify`` CRC-checks every frame (counting failures as corrupt records)
+    at about the cost of decoding; by default frames are trusted by structure."""
     data = _read(path)
     mod = dialect.load()
     summary = TlogSummary()
     scanner = _Scanner(data, mod.MAVLink(None), frozenset(mod.mavlink_map), summary,
-                       verify=False)
+                       verify=verify)
     ts_l: list[int] = []
     off_l: list[int] = []
     len_l: list[int] = []
