@@ -8,11 +8,11 @@ generated ``MAVLink.decode`` (CRC with CRC_EXTRA, signing, payload unpack). When
 candidate fails, scanning restarts one byte after its start byte, never after its
 claimed length, so every valid frame behind the damage is recovered.
 
-Unknown message IDs cannot be CRC-checked (their CRC_EXTRA is unknown); such a frame is
-taken as genuine, counted in ``unknown_id`` and dropped, only when the next frame starts
-right where it ends (or at the end of the data seen so far, where it waits for more).
-Otherwise its start byte is treated as noise; random noise is almost always an
-"unknown ID", and trusting its length would hide the valid frames behind it.
+Unknown message IDs cannot be CRC-checked (their CRC_EXTRA is unknown), and random noise
+after a stray 0xFD almost always reads as an "unknown ID" with some length: trusting
+that length would hide the valid frames behind it. So an unknown-ID frame is taken as
+genuine (counted in ``unknown_id``, dropped, never delivered) only when no CRC-valid frame
+of a known ID starts inside its span; otherwise its start byte is noise.
 """
 
 from __future__ import annotations
@@ -56,6 +56,8 @@ class FrameParser:
     def __init__(self, mav: Any, mavlink_map: Mapping[int, type], stats: LinkStats) -> None:
         self._decode = mav.decode
         self._known = frozenset(mavlink_map)
+        self._map = mavlink_map
+        self._crc = _module_of(mav).x25crc
         self._mav_error = _mav_error_class(mav)
         self.stats = stats
         self._buf = bytearray()
@@ -116,10 +118,22 @@ class FrameParser:
                 msg_id = buf[i + 5]
                 seq_at = i + 2
             end = i + flen
+            if end > n:
+                # Incomplete: wait for more, unless a complete valid frame already starts
+                # inside, which shows this start byte was noise (no latency after noise).
+                if self._valid_frame_inside(buf, i + 1, n, n):
+                    if not in_noise:
+                        stats.bad_data += 1
+                        in_noise = True
+                    stats.noise_bytes += 1
+                    i += 1
+                    continue
+                break
             if msg_id not in known:
-                if end >= n:
-                    break  # decide when the next byte shows whether a frame follows
-                if buf[end] != STX_V2 and buf[end] != STX_V1:
+                inner = self._valid_frame_inside(buf, i + 1, end, n)
+                if inner is None:
+                    break  # a frame inside the span is still arriving: decide later
+                if inner:  # noise that looked like a header: a real frame starts inside
                     if not in_noise:
                         stats.bad_data += 1
                         in_noise = True
@@ -130,8 +144,6 @@ class FrameParser:
                 in_noise = False
                 i = end
                 continue
-            if end > n:
-                break
             try:
                 msg = decode(buf[i:end])
             except mav_error as exc:
@@ -172,9 +184,59 @@ class FrameParser:
             del buf[:i]
         return out
 
+    def _valid_frame_inside(self, buf: bytearray, start: int, end: int, n: int) -> bool | None:
+        """Does a CRC-valid frame of a known ID start in ``buf[start:end]``? None: can't tell yet.
+
+        Checks the CRC only (no decode), so signing state is untouched.
+        """
+        p = start
+        while p < end:
+            a = buf.find(b"\xfd", p, end)
+            b = buf.find(b"\xfe", p, a if a >= 0 else end)
+            p = b if b >= 0 else a
+            if p < 0:
+                return False
+            if buf[p] == STX_V2:
+                if n - p < HEADER_V2:
+                    return None
+                flags = buf[p + 2]
+                sig = SIGNATURE_LEN if flags == IFLAG_SIGNED else 0
+                flen = buf[p + 1] + HEADER_V2 + 2 + sig
+                msg_id = buf[p + 7] | (buf[p + 8] << 8) | (buf[p + 9] << 16)
+                ok_flags = not flags & ~IFLAG_SIGNED
+            else:
+                if n - p < HEADER_V1:
+                    return None
+                sig = 0
+                flen = buf[p + 1] + HEADER_V1 + 2
+                msg_id = buf[p + 5]
+                ok_flags = True
+            cls = self._map.get(msg_id) if ok_flags else None
+            if cls is not None:
+                if p + flen > n:
+                    return None
+                crc_end = p + flen - 2 - sig
+                crc = self._crc(buf[p + 1 : crc_end])
+                crc.accumulate(bytes((cls.crc_extra,)))
+                if crc.crc == buf[crc_end] | (buf[crc_end + 1] << 8):
+                    return True
+            p += 1
+        return False
+
     def reset(self) -> None:
         """Forget a partial frame (after the transport reconnects)."""
         self._buf.clear()
+
+
+def _module_of(mav: Any) -> Any:
+    """The generated module that defines the class of ``mav`` (or its nearest base)."""
+    import sys
+
+    for cls in type(mav).__mro__:
+        module = sys.modules.get(cls.__module__)
+        if hasattr(module, "mavlink_map"):
+            return module
+    raise TypeError(f"{type(mav).__name__} is not a generated MAVLink class")
 
 
 def _mav_error_class(mav: Any) -> type[Exception]:
