@@ -203,6 +203,10 @@ class Madgwick:
         Body -> ENU attitude. Starts at ``Q_UP``; call :meth:`init_from_accel` at rest.
     accel_used : bool
         Whether the last update applied the accelerometer correction.
+    accel_error_rad : float
+        Angle between the measured accel direction and the estimated up (body axes) at
+        the last update, rad (``nan`` when the accel was not used): the pre-arm "AHRS
+        converged" test (``AHRS_CONV_ERR``) watches it.
     """
 
     kind = "madgwick"
@@ -214,6 +218,7 @@ class Madgwick:
         self.gravity_m_s2 = float(gravity_m_s2)
         self.q: Quat = Q_UP
         self.accel_used = False
+        self.accel_error_rad = math.nan
         self.initialised = False
 
     def init_from_accel(self, accel_m_s2: Vec3, yaw_rad: float = 0.0) -> None:
@@ -242,6 +247,7 @@ class Madgwick:
         if not (math.isfinite(gx) and math.isfinite(gy) and math.isfinite(gz)
                 and math.isfinite(dt_s) and dt_s > 0.0):
             self.accel_used = False
+            self.accel_error_rad = math.nan
             return self.q
 
         # gyro rate of change of q: 1/2 q (x) (0, omega)
@@ -262,6 +268,9 @@ class Madgwick:
             f1 = 2.0 * (q2 * q4 - q1 * q3) - ax
             f2 = 2.0 * (q1 * q2 + q3 * q4) - ay
             f3 = 2.0 * (0.5 - q2 * q2 - q3 * q3) - az
+            # |f| = 2 sin(angle / 2) between two unit vectors
+            fn = 0.5 * math.sqrt(f1 * f1 + f2 * f2 + f3 * f3)
+            self.accel_error_rad = 2.0 * math.asin(fn if fn < 1.0 else 1.0)
             # gradient J^T f
             s1 = -2.0 * q3 * f1 + 2.0 * q2 * f2
             s2 = 2.0 * q4 * f1 + 2.0 * q1 * f2 - 4.0 * q2 * f3
@@ -276,6 +285,8 @@ class Madgwick:
                 qd4 -= k * s4
             else:
                 use_accel = False
+        else:
+            self.accel_error_rad = math.nan
         self.accel_used = use_accel
 
         q1 += qd1 * dt_s

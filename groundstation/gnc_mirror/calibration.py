@@ -57,7 +57,7 @@ class RestCalibrator:
     def __init__(self, samples_required: int = 1000,
                  gyro_rest_max_rad_s: float = math.radians(5.0),
                  accel_rest_tol_m_s2: float = 0.5,
-                 accel_dir_tol_rad: float = math.radians(2.0),
+                 accel_dir_tol_rad: float = math.radians(5.0),
                  gyro_dev_max_rad_s: float = math.radians(1.5),
                  gravity_m_s2: float = 9.80665) -> None:
         if samples_required < 1:

@@ -67,6 +67,11 @@ class Mekf:
         Gyro bias estimate, body axes, rad/s (subtracted from the gyro in ``update``).
     P : list[list[float]]
         6x6 error covariance, ``(dtheta, db)``.
+    accel_used : bool
+        Whether the last update applied the accelerometer.
+    accel_error_rad : float
+        Angle between the measured accel direction and the predicted up before the
+        correction, rad (``nan`` when the accel was not used); as for Madgwick.
     """
 
     kind = "mekf"
@@ -94,6 +99,7 @@ class Mekf:
         self.q: Quat = Q_UP
         self.bias_rad_s: Vec3 = (0.0, 0.0, 0.0)
         self.accel_used = False
+        self.accel_error_rad = math.nan
         self.initialised = False
         self.P = _zeros6()
         self._reset_covariance()
@@ -181,6 +187,7 @@ class Mekf:
         if not (math.isfinite(gx) and math.isfinite(gy) and math.isfinite(gz)
                 and math.isfinite(dt_s) and dt_s > 0.0):
             self.accel_used = False
+            self.accel_error_rad = math.nan
             return self.q
         b = self.bias_rad_s
         w = (gx - b[0], gy - b[1], gz - b[2])
@@ -192,6 +199,7 @@ class Mekf:
         dev = abs(n - self.gravity_m_s2) if math.isfinite(n) else math.inf
         if not (n > 1e-6) or dev > self.accel_reject_m_s2:
             self.accel_used = False
+            self.accel_error_rad = math.nan
             return self.q
         self.accel_used = True
         zx, zy, zz = ax / n, ay / n, az / n
@@ -205,6 +213,8 @@ class Mekf:
         # rows of [u x]
         rows = ((0.0, -uz, uy), (uz, 0.0, -ux), (-uy, ux, 0.0))
         innov = (zx - ux, zy - uy, zz - uz)
+        en = 0.5 * math.sqrt(innov[0] ** 2 + innov[1] ** 2 + innov[2] ** 2)
+        self.accel_error_rad = 2.0 * math.asin(en if en < 1.0 else 1.0)
         P = self.P
         dx = [0.0] * 6
         for k in range(3):
