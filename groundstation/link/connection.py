@@ -141,6 +141,9 @@ class Connection:
             self.setup_signing(signing)
         self.transport: Transport = open_transport(self.url)
         self._transport_up = self.transport.connected
+        if self._replay_clock is not None:  # replay time starts at the first record
+            self._replay_clock.time_us = self.transport.first_time_us  # type: ignore[attr-defined]
+            self.started_s = self._next_heartbeat_s = self._next_timesync_s = self.clock.now_s()
 
     # -- public API -----------------------------------------------------------------
     def send(self, msg: Any) -> None:
@@ -220,10 +223,10 @@ class Connection:
             for msg in self.poll(min(POLL_SLICE_S, max(0.0, left_s))):
                 if predicate(msg):
                     return msg
+            if getattr(self.transport, "exhausted", False):
+                raise LinkClosed(f"replay of {self.url.path} ended")
             if self.clock.now_s() >= deadline_s or time.monotonic() >= wall_deadline_s:
                 raise LinkTimeout(f"no matching message within {timeout_s:g} s on {self.url}")
-            if getattr(self.transport, "exhausted", False) and self._parser.pending_bytes < 300:
-                raise LinkClosed(f"replay of {self.url.path} ended")
 
     def set_heartbeat(self, factory: Callable[[], Any] | None) -> None:
         """Send ``factory()`` as our heartbeat at ``heartbeat_hz`` (a vehicle's own HEARTBEAT)."""

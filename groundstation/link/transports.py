@@ -503,6 +503,7 @@ class TlogReplayTransport(Transport):
             raise LinkUnreachable(f"cannot read {url.path}: {exc.strerror}") from None
         self._pos = 0
         self.record_time_us = 0
+        self.first_time_us = TLOG_STAMP.unpack_from(self._data)[0] if len(self._data) >= 8 else 0
         self.corrupt_records = 0
         self.exhausted = False
         self.connected = True
