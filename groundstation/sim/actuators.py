@@ -94,7 +94,8 @@ class Edf:
         w0 = self.omega_rad_s
         w1 = w0 + (w_ss - w0) * self.alpha if spool_lag else w_ss
         self.omega_rad_s = w1
-        self.omega_dot_rad_s2 = (w1 - w0) / self.dt_s
+        # without spool dynamics the rotor is ideal: no inertia torque or power
+        self.omega_dot_rad_s2 = (w1 - w0) / self.dt_s if spool_lag else 0.0
         r = w1 / self.omega_max_rad_s
         r2 = r * r
         self.thrust_n = self.thrust_max_n * r2
