@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import struct
+import time
 
 import pytest
 from linkkit import mod, pump, sample_frames
@@ -33,11 +34,13 @@ def test_presence_on_a_sim_clock_at_20x_real_time():
     host, port = veh.local_address
     gcs = Connection(f"udpout:{host}:{port}", clock=clock, link_timeout_s=2.0)
     try:
-        step_s = 0.05  # 50 ms of simulation per ~2.5 ms of wall time: about 20x
+        step_s = 0.05  # 50 ms of simulation per 1-2.5 ms of wall time: 20x or faster
+        wall_t0 = time.monotonic()
         for _ in range(800):  # 40 simulated seconds
             clock.advance(step_s)
             veh.poll(0.0)
-            gcs.poll(0.0025)
+            gcs.poll(0.001)
+        assert time.monotonic() - wall_t0 < 40.0 / 2  # the link really ran faster than real time
         assert gcs.presence.is_up(1, 1)
         assert [e.kind for e in gcs.events] == ["up"]          # never seen as lost
         assert 35 <= gcs.presence[(1, 1)].heartbeats <= 42     # 1 Hz in simulated time
