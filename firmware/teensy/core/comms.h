@@ -1,0 +1,138 @@
+// The vehicle's MAVLink endpoint on one link: parses incoming bytes, answers the
+// parameter and command protocols, streams telemetry at the rates
+// MAV_CMD_SET_MESSAGE_INTERVAL set, queues STATUSTEXT, answers TIMESYNC, tracks the
+// ground station's heartbeat for the link-loss failsafe, signs and checks MAVLink 2
+// signatures, and runs the HIL lockstep (one HIL_SENSOR in, one HIL_ACTUATOR_CONTROLS
+// out, stamped with the sensor's time_usec). Wire conventions: dialects/vtvl.xml.
+//
+// No heap: every table and queue is a fixed member. One Comms per MAVLink channel.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+
+#include "byte_io.h"
+#include "flight_software_api.h"
+#include "mavlink_config.h"
+#include "message_intervals.h"
+#include "signing_record.h"
+#include "statustext_queue.h"
+#include "storage.h"
+
+namespace vtvl {
+
+// USB is the trusted, physically attached link: only it may provision a signing key.
+enum class LinkKind : uint8_t { usb, radio };
+
+struct CommsConfig {
+    uint8_t system_id = 1;        // dialect: vehicle 1/1
+    uint8_t component_id = 1;     // MAV_COMP_ID_AUTOPILOT1
+    uint8_t channel = 0;          // MAVLINK_COMM_n, distinct per Comms instance
+    LinkKind link = LinkKind::usb;
+    uint8_t params_per_poll = 8;  // PARAM_REQUEST_LIST streaming pace, per poll()
+    // Signing timestamp persisted this often; after a reboot it resumes this far ahead,
+    // so it can never repeat one sent before the power went.
+    uint32_t signing_save_interval_us = 30000000;
+};
+
+struct CommsStats {
+    uint32_t rx_messages = 0;
+    uint32_t rx_parse_errors = 0;       // bad CRC / framing
+    uint32_t rx_rejected_signature = 0; // unsigned or badly signed while signing is on
+    uint32_t rx_other_target = 0;       // addressed to another system: ignored
+    uint32_t tx_messages = 0;
+    uint32_t hil_sensor_rx = 0;
+    uint32_t hil_actuator_tx = 0;
+};
+
+// Sees every frame sent and received (the on-board SD log of issue 9 plugs in here).
+struct FrameTap {
+    virtual void on_frame(bool outgoing, uint64_t now_us, const uint8_t* frame, size_t len) = 0;
+
+ protected:
+    ~FrameTap() = default;
+};
+
+class Comms {
+ public:
+    Comms(ByteIO& io, FlightSoftwareApi& fsw, Storage& storage, const CommsConfig& cfg = {});
+
+    // Loads the signing record and registers the telemetry streams.
+    void begin(uint64_t now_us);
+    // Reads what the link has, handles it, then sends what is due. Call every loop pass.
+    void poll(uint64_t now_us);
+    // After each fast-loop step outside HIL: the lossless mirror stream's HIGHRES_IMU.
+    void on_fast_step(const ImuSample& imu);
+
+    void statustext(uint8_t severity, const char* text) { statustext_.push(severity, text); }
+    bool gcs_seen() const { return gcs_seen_; }
+    uint64_t last_gcs_heartbeat_us() const { return last_gcs_heartbeat_us_; }
+    bool signing_enabled() const { return signing_.flags != 0; }
+    uint64_t signing_timestamp() const { return signing_.timestamp; }
+    const CommsStats& stats() const { return stats_; }
+    MessageIntervals& intervals() { return intervals_; }
+    void set_frame_tap(FrameTap* tap) { tap_ = tap; }
+    const CommsConfig& config() const { return cfg_; }
+
+ private:
+    // comms.cpp: reception, heartbeat, timesync, HIL
+    void handle(const mavlink_message_t& msg);
+    bool for_us(uint8_t target_system, uint8_t target_component) const;
+    void send(mavlink_message_t& msg);
+    void send_heartbeat();
+    void handle_heartbeat(const mavlink_message_t& msg);
+    void handle_timesync(const mavlink_message_t& msg);
+    void handle_hil_sensor(const mavlink_message_t& msg);
+    void handle_hil_gps(const mavlink_message_t& msg);
+    void handle_tof(const mavlink_message_t& msg);
+    void handle_distance_sensor(const mavlink_message_t& msg);
+    void handle_power(const mavlink_message_t& msg);
+    void handle_setpoint_message(const mavlink_message_t& msg);
+    void flush_statustext();
+    // comms_params.cpp
+    void handle_param_request_list(const mavlink_message_t& msg);
+    void handle_param_request_read(const mavlink_message_t& msg);
+    void handle_param_set(const mavlink_message_t& msg);
+    void send_param_value(uint16_t index);
+    void stream_params();
+    // comms_commands.cpp
+    void handle_command_long(const mavlink_message_t& msg);
+    CommandResult run_command(const mavlink_command_long_t& cmd, Reason& why);
+    void send_ack(uint16_t command, CommandResult result, uint8_t target_system,
+                  uint8_t target_component);
+    // comms_signing.cpp
+    void load_signing();
+    void handle_setup_signing(const mavlink_message_t& msg);
+    void apply_signing(const SigningRecord& rec);
+    void advance_signing_clock();
+    static bool accept_unsigned(const mavlink_status_t* status, uint32_t msgid);
+    // comms_telemetry.cpp
+    void register_streams();
+    void send_due_telemetry();
+    void send_stream(uint32_t msgid, const TelemetrySnapshot& snap);
+    void send_highres_imu(const ImuSample& imu);
+
+    ByteIO& io_;
+    FlightSoftwareApi& fsw_;
+    Storage& storage_;
+    CommsConfig cfg_;
+    uint64_t now_us_ = 0;
+    uint64_t last_poll_us_ = 0;
+    uint64_t next_heartbeat_us_ = 0;
+    bool gcs_seen_ = false;
+    uint64_t last_gcs_heartbeat_us_ = 0;
+    int32_t param_stream_next_ = -1;   // next index of a PARAM_REQUEST_LIST, -1 idle
+    bool mirror_lossless_ = false;
+    MessageIntervals intervals_;
+    StatusTextQueue statustext_;
+    CommsStats stats_;
+    mavlink_signing_t signing_{};
+    uint64_t signing_saved_at_us_ = 0;
+    uint64_t signing_clock_us_ = 0;    // vehicle time the timestamp was last advanced to
+    FrameTap* tap_ = nullptr;
+
+    static Comms* by_channel_[MAVLINK_COMM_NUM_BUFFERS];
+    static mavlink_signing_streams_t signing_streams_;  // shared by all links, as required
+};
+
+}  // namespace vtvl

@@ -1,0 +1,132 @@
+// COMMAND_LONG -> COMMAND_ACK. The flight software decides arm/disarm/mode/calibration/
+// setpoint; message intervals and the mirror mode are the link's own business.
+#include <cmath>
+#include <cstdio>
+
+#include "comms.h"
+
+namespace vtvl {
+
+namespace {
+constexpr float kKillMagic = 21196.0f;  // MAV_CMD_COMPONENT_ARM_DISARM param2: kill
+}
+
+void Comms::send_ack(uint16_t command, CommandResult result, uint8_t target_system,
+                     uint8_t target_component) {
+    mavlink_message_t msg;
+    mavlink_msg_command_ack_pack_chan(cfg_.system_id, cfg_.component_id, cfg_.channel, &msg,
+                                      command, static_cast<uint8_t>(result), 0, 0,
+                                      target_system, target_component);
+    send(msg);
+}
+
+void Comms::handle_command_long(const mavlink_message_t& msg) {
+    mavlink_command_long_t cmd;
+    mavlink_msg_command_long_decode(&msg, &cmd);
+    if (!for_us(cmd.target_system, cmd.target_component)) {
+        ++stats_.rx_other_target;
+        return;
+    }
+    Reason why;
+    const CommandResult result = run_command(cmd, why);
+    if (!why.empty()) {
+        statustext(result == CommandResult::accepted ? MAV_SEVERITY_INFO : MAV_SEVERITY_WARNING,
+                   why.text);
+    }
+    send_ack(cmd.command, result, msg.sysid, msg.compid);
+}
+
+CommandResult Comms::run_command(const mavlink_command_long_t& c, Reason& why) {
+    switch (c.command) {
+        case MAV_CMD_COMPONENT_ARM_DISARM:
+            if (c.param1 == 1.0f) return fsw_.arm(why);
+            if (c.param1 == 0.0f) return fsw_.disarm(c.param2 == kKillMagic, why);
+            why.set("arm: param1 must be 0 or 1");
+            return CommandResult::denied;
+
+        case MAV_CMD_DO_SET_MODE: {
+            const uint32_t base = static_cast<uint32_t>(c.param1);
+            if (!(base & MAV_MODE_FLAG_CUSTOM_MODE_ENABLED) || c.param2 < 0.0f ||
+                c.param2 > 255.0f || c.param2 != std::floor(c.param2)) {
+                why.set("mode: needs custom mode flag and a VTVL mode");
+                return CommandResult::denied;
+            }
+            return fsw_.set_mode(static_cast<uint8_t>(c.param2), why);
+        }
+
+        case MAV_CMD_PREFLIGHT_CALIBRATION: {
+            const bool gyro = c.param1 == 1.0f;
+            const bool level = c.param5 == 2.0f;
+            if (!gyro && !level) {
+                why.set("calibration: only gyro (p1=1) and level (p5=2)");
+                return CommandResult::unsupported;
+            }
+            return fsw_.calibrate(gyro, level, why);
+        }
+
+        case MAV_CMD_VTVL_SETPOINT: {
+            Setpoint sp;
+            sp.mask = static_cast<uint16_t>(c.param1);
+            sp.roll = c.param2;
+            sp.pitch = c.param3;
+            sp.yaw = c.param4;
+            sp.east = c.param5;
+            sp.north = c.param6;
+            if (sp.mask & VTVL_SETPOINT_MASK_THROTTLE) {
+                sp.throttle = c.param7;  // param7 is throttle or altitude, never both
+            } else {
+                sp.alt = c.param7;
+            }
+            return fsw_.set_setpoint(sp, why);
+        }
+
+        case MAV_CMD_SET_MESSAGE_INTERVAL: {
+            const uint32_t id = static_cast<uint32_t>(c.param1);
+            const int32_t interval = static_cast<int32_t>(c.param2);
+            if (!intervals_.set(id, interval, now_us_)) {
+                char text[51];
+                std::snprintf(text, sizeof(text), "interval: msg %lu not streamed",
+                              static_cast<unsigned long>(id));
+                why.set(text);
+                return CommandResult::unsupported;
+            }
+            return CommandResult::accepted;
+        }
+
+        case MAV_CMD_GET_MESSAGE_INTERVAL: {
+            const uint32_t id = static_cast<uint32_t>(c.param1);
+            int32_t interval = 0;
+            if (!intervals_.get(id, interval)) return CommandResult::unsupported;
+            mavlink_message_t out;
+            mavlink_msg_message_interval_pack_chan(cfg_.system_id, cfg_.component_id,
+                                                   cfg_.channel, &out,
+                                                   static_cast<uint16_t>(id), interval);
+            send(out);
+            return CommandResult::accepted;
+        }
+
+        case MAV_CMD_VTVL_MIRROR_MODE: {
+            const int mode = static_cast<int>(c.param1);
+            if (mode == 0) {
+                mirror_lossless_ = false;
+                intervals_.set(MAVLINK_MSG_ID_HIGHRES_IMU, MessageIntervals::kDisabled, now_us_);
+            } else if (mode == 1) {
+                mirror_lossless_ = true;  // every fast-loop step, see on_fast_step()
+                intervals_.set(MAVLINK_MSG_ID_HIGHRES_IMU, MessageIntervals::kDisabled, now_us_);
+            } else if (mode == 2 && c.param2 > 0.0f && std::isfinite(c.param2)) {
+                mirror_lossless_ = false;
+                intervals_.set(MAVLINK_MSG_ID_HIGHRES_IMU,
+                               static_cast<int32_t>(1e6f / c.param2), now_us_);
+            } else {
+                why.set("mirror: mode 0/1/2, rate > 0 Hz for 2");
+                return CommandResult::denied;
+            }
+            return CommandResult::accepted;
+        }
+
+        default:
+            return CommandResult::unsupported;
+    }
+}
+
+}  // namespace vtvl

@@ -1,0 +1,84 @@
+// MAVLink parameter protocol server: PARAM_REQUEST_LIST / PARAM_REQUEST_READ / PARAM_SET,
+// all answered with PARAM_VALUE. A refused PARAM_SET keeps the old value and echoes it
+// (so a client retrying "until the echo matches" sees the refusal), with a STATUSTEXT
+// giving the reason. Unknown names get only the STATUSTEXT: there is no value to echo.
+#include <cstdio>
+#include <cstring>
+
+#include "comms.h"
+
+namespace vtvl {
+
+void Comms::send_param_value(uint16_t index) {
+    ParamValue pv;
+    if (!fsw_.get_param(index, pv)) return;
+    mavlink_message_t msg;
+    mavlink_msg_param_value_pack_chan(cfg_.system_id, cfg_.component_id, cfg_.channel, &msg,
+                                      pv.name, pv.value, static_cast<uint8_t>(pv.type),
+                                      fsw_.param_count(), index);
+    send(msg);
+}
+
+void Comms::handle_param_request_list(const mavlink_message_t& msg) {
+    if (!for_us(mavlink_msg_param_request_list_get_target_system(&msg),
+                mavlink_msg_param_request_list_get_target_component(&msg))) {
+        ++stats_.rx_other_target;
+        return;
+    }
+    param_stream_next_ = 0;  // a new request restarts the list
+}
+
+void Comms::stream_params() {
+    if (param_stream_next_ < 0) return;
+    const int count = fsw_.param_count();
+    for (int n = 0; n < cfg_.params_per_poll && param_stream_next_ < count; ++n) {
+        send_param_value(static_cast<uint16_t>(param_stream_next_++));
+    }
+    if (param_stream_next_ >= count) param_stream_next_ = -1;
+}
+
+void Comms::handle_param_request_read(const mavlink_message_t& msg) {
+    mavlink_param_request_read_t r;
+    mavlink_msg_param_request_read_decode(&msg, &r);
+    if (!for_us(r.target_system, r.target_component)) {
+        ++stats_.rx_other_target;
+        return;
+    }
+    int index = r.param_index;
+    char name[kParamNameLen + 1] = {0};
+    std::memcpy(name, r.param_id, kParamNameLen);
+    if (index < 0) index = fsw_.find_param(name);
+    if (index < 0 || index >= fsw_.param_count()) {
+        char text[51];
+        std::snprintf(text, sizeof(text), "param %.16s: unknown", index < 0 ? name : "index");
+        statustext(MAV_SEVERITY_WARNING, text);
+        return;
+    }
+    send_param_value(static_cast<uint16_t>(index));
+}
+
+void Comms::handle_param_set(const mavlink_message_t& msg) {
+    mavlink_param_set_t s;
+    mavlink_msg_param_set_decode(&msg, &s);
+    if (!for_us(s.target_system, s.target_component)) {
+        ++stats_.rx_other_target;
+        return;
+    }
+    char name[kParamNameLen + 1] = {0};
+    std::memcpy(name, s.param_id, kParamNameLen);
+    const int index = fsw_.find_param(name);
+    if (index < 0) {
+        char text[51];
+        std::snprintf(text, sizeof(text), "param %.16s: unknown, not set", name);
+        statustext(MAV_SEVERITY_WARNING, text);
+        return;
+    }
+    // Integers arrive C-cast into the float (dialect convention): the value is the value.
+    Reason why;
+    if (!fsw_.set_param(static_cast<uint16_t>(index), s.param_value, why)) {
+        statustext(MAV_SEVERITY_WARNING, why.empty() ? "param set refused" : why.text);
+    }
+    send_param_value(static_cast<uint16_t>(index));  // the value now in force
+}
+
+}  // namespace vtvl

@@ -1,0 +1,167 @@
+// Telemetry scheduler: the streams the vehicle offers, each at its default interval until
+// MAV_CMD_SET_MESSAGE_INTERVAL changes it. State streams are skipped while the flight
+// software has no estimate (has_estimate false) instead of carrying invented numbers.
+// HEARTBEAT is not in the table: it is always 1 Hz.
+#include <cmath>
+#include <cstdint>
+
+#include "comms.h"
+#include "frames.h"
+
+namespace vtvl {
+
+namespace {
+
+struct StreamDefault {
+    uint32_t msgid;
+    int32_t interval_us;
+};
+
+// Modest defaults fit a 57600-baud radio; USB users raise them.
+constexpr StreamDefault kStreams[] = {
+    {MAVLINK_MSG_ID_VTVL_STATE, 50000},            // 20 Hz
+    {MAVLINK_MSG_ID_VTVL_ACTUATORS, 50000},        // 20 Hz
+    {MAVLINK_MSG_ID_VTVL_SETPOINT, 500000},        // 2 Hz
+    {MAVLINK_MSG_ID_ATTITUDE_QUATERNION, 100000},  // 10 Hz, for QGC/MAVProxy
+    {MAVLINK_MSG_ID_LOCAL_POSITION_NED, 200000},   // 5 Hz
+    {MAVLINK_MSG_ID_SERVO_OUTPUT_RAW, 200000},     // 5 Hz
+    {MAVLINK_MSG_ID_SYS_STATUS, 1000000},          // 1 Hz
+    {MAVLINK_MSG_ID_BATTERY_STATUS, 1000000},      // 1 Hz
+    {MAVLINK_MSG_ID_VTVL_POWER, MessageIntervals::kDisabled},  // mirror stream, on request
+    {MAVLINK_MSG_ID_HIGHRES_IMU, MessageIntervals::kDisabled}, // mirror stream, on request
+};
+
+uint16_t pwm_u16(float us) {
+    if (!std::isfinite(us) || us < 0.0f) return 0;
+    return us > 65535.0f ? 65535 : static_cast<uint16_t>(us + 0.5f);
+}
+
+uint32_t ms32(uint64_t us) { return static_cast<uint32_t>(us / 1000); }
+
+}  // namespace
+
+void Comms::register_streams() {
+    for (const StreamDefault& s : kStreams) intervals_.add(s.msgid, s.interval_us);
+}
+
+void Comms::send_due_telemetry() {
+    uint32_t due[MessageIntervals::kMaxStreams];
+    const size_t n = intervals_.collect_due(now_us_, due, MessageIntervals::kMaxStreams);
+    if (n == 0) return;
+    TelemetrySnapshot snap;
+    fsw_.telemetry(snap);
+    for (size_t i = 0; i < n; ++i) send_stream(due[i], snap);
+}
+
+void Comms::on_fast_step(const ImuSample& imu) {
+    if (mirror_lossless_) send_highres_imu(imu);
+}
+
+void Comms::send_highres_imu(const ImuSample& imu) {
+    mavlink_message_t msg;
+    // Body axes after the sensor-to-body mapping, before any filter (dialect mirror stream).
+    const uint16_t fields = 0x003F;  // x/y/z acc + x/y/z gyro
+    mavlink_msg_highres_imu_pack_chan(cfg_.system_id, cfg_.component_id, cfg_.channel, &msg,
+                                      imu.time_us, imu.accel_m_s2[0], imu.accel_m_s2[1],
+                                      imu.accel_m_s2[2], imu.gyro_rad_s[0], imu.gyro_rad_s[1],
+                                      imu.gyro_rad_s[2], 0, 0, 0, 0, 0, 0, 0, fields, 0);
+    send(msg);
+}
+
+void Comms::send_stream(uint32_t msgid, const TelemetrySnapshot& s) {
+    mavlink_message_t msg;
+    const uint8_t sys = cfg_.system_id, comp = cfg_.component_id, ch = cfg_.channel;
+    switch (msgid) {
+        case MAVLINK_MSG_ID_VTVL_STATE:
+            if (!s.has_estimate) return;
+            mavlink_msg_vtvl_state_pack_chan(sys, comp, ch, &msg, s.time_usec, s.pos_enu.data(),
+                                             s.vel_enu.data(), s.q.data(), s.rates_body.data(),
+                                             s.tilt, s.estimator_flags, s.failsafe_flags,
+                                             s.flight_mode, s.armed ? 1 : 0);
+            break;
+        case MAVLINK_MSG_ID_VTVL_ACTUATORS:
+            mavlink_msg_vtvl_actuators_pack_chan(
+                sys, comp, ch, &msg, s.time_usec, s.tvc_pitch_cmd, s.tvc_yaw_cmd,
+                s.main_throttle, s.roll_left_throttle, s.roll_right_throttle,
+                pwm_u16(s.pwm.tvc_pitch_us), pwm_u16(s.pwm.tvc_yaw_us), pwm_u16(s.pwm.main_us),
+                pwm_u16(s.pwm.roll_left_us), pwm_u16(s.pwm.roll_right_us), s.saturation);
+            break;
+        case MAVLINK_MSG_ID_VTVL_SETPOINT:
+            // target_system 0 marks the vehicle's own active setpoint (dialect).
+            mavlink_msg_vtvl_setpoint_pack_chan(sys, comp, ch, &msg, 0, 0, s.setpoint.mask,
+                                                s.setpoint.q.data(), s.setpoint.roll,
+                                                s.setpoint.pitch, s.setpoint.yaw,
+                                                s.setpoint.alt, s.setpoint.east,
+                                                s.setpoint.north, s.setpoint.throttle);
+            break;
+        case MAVLINK_MSG_ID_ATTITUDE_QUATERNION: {
+            if (!s.has_estimate) return;
+            const Quat q = q_body_to_ned(s.q);
+            const float no_offset[4] = {0, 0, 0, 0};
+            mavlink_msg_attitude_quaternion_pack_chan(sys, comp, ch, &msg, ms32(s.time_usec),
+                                                      q[0], q[1], q[2], q[3], s.rates_body[0],
+                                                      s.rates_body[1], s.rates_body[2],
+                                                      no_offset);
+            break;
+        }
+        case MAVLINK_MSG_ID_LOCAL_POSITION_NED: {
+            if (!s.has_estimate) return;
+            const Vec3 p = enu_to_ned(s.pos_enu), v = enu_to_ned(s.vel_enu);
+            mavlink_msg_local_position_ned_pack_chan(sys, comp, ch, &msg, ms32(s.time_usec),
+                                                     p[0], p[1], p[2], v[0], v[1], v[2]);
+            break;
+        }
+        case MAVLINK_MSG_ID_SERVO_OUTPUT_RAW:
+            // Same channel order as the HIL map: main, TVC pitch, TVC yaw, roll L, roll R.
+            mavlink_msg_servo_output_raw_pack_chan(
+                sys, comp, ch, &msg, static_cast<uint32_t>(s.time_usec), 0,
+                pwm_u16(s.pwm.main_us), pwm_u16(s.pwm.tvc_pitch_us), pwm_u16(s.pwm.tvc_yaw_us),
+                pwm_u16(s.pwm.roll_left_us), pwm_u16(s.pwm.roll_right_us), 0, 0, 0, 0, 0, 0, 0,
+                0, 0, 0, 0);
+            break;
+        case MAVLINK_MSG_ID_SYS_STATUS: {
+            const uint32_t present = MAV_SYS_STATUS_SENSOR_3D_GYRO |
+                                     MAV_SYS_STATUS_SENSOR_3D_ACCEL |
+                                     MAV_SYS_STATUS_SENSOR_LASER_POSITION |
+                                     MAV_SYS_STATUS_SENSOR_GPS;
+            uint32_t health = 0;
+            if (s.estimator_flags & VTVL_ESTIMATOR_IMU_HEALTHY) {
+                health |= MAV_SYS_STATUS_SENSOR_3D_GYRO | MAV_SYS_STATUS_SENSOR_3D_ACCEL;
+            }
+            if (s.estimator_flags & VTVL_ESTIMATOR_TOF_VALID) {
+                health |= MAV_SYS_STATUS_SENSOR_LASER_POSITION;
+            }
+            if (s.estimator_flags & VTVL_ESTIMATOR_GNSS_VALID) health |= MAV_SYS_STATUS_SENSOR_GPS;
+            const uint16_t mv = s.has_power ? pwm_u16(s.power.voltage_v * 1000.0f) : UINT16_MAX;
+            const int16_t ca = s.has_power ? static_cast<int16_t>(s.power.current_a * 100.0f) : -1;
+            mavlink_msg_sys_status_pack_chan(sys, comp, ch, &msg, present, present, health, 0,
+                                             mv, ca, -1, 0, 0, 0, 0, 0, 0, 0, 0, 0);
+            break;
+        }
+        case MAVLINK_MSG_ID_BATTERY_STATUS: {
+            if (!s.has_power) return;
+            uint16_t cells[10];
+            for (uint16_t& c : cells) c = UINT16_MAX;
+            cells[0] = pwm_u16(s.power.voltage_v * 1000.0f);  // whole pack in cell 0
+            const uint16_t ext[4] = {0, 0, 0, 0};
+            mavlink_msg_battery_status_pack_chan(
+                sys, comp, ch, &msg, 0, MAV_BATTERY_FUNCTION_PROPULSION, MAV_BATTERY_TYPE_LIPO,
+                INT16_MAX, cells, static_cast<int16_t>(s.power.current_a * 100.0f), -1, -1, -1,
+                0, MAV_BATTERY_CHARGE_STATE_UNDEFINED, ext, 0, 0);
+            break;
+        }
+        case MAVLINK_MSG_ID_VTVL_POWER:
+            if (!s.has_power) return;
+            mavlink_msg_vtvl_power_pack_chan(sys, comp, ch, &msg, s.power.time_us,
+                                             s.power.voltage_v, s.power.current_a);
+            break;
+        case MAVLINK_MSG_ID_HIGHRES_IMU:
+            if (s.has_imu) send_highres_imu(s.imu);
+            return;
+        default:
+            return;
+    }
+    send(msg);
+}
+
+}  // namespace vtvl

@@ -1,0 +1,110 @@
+// The boundary between the MAVLink link (Comms) and the flight software. The GNC core
+// (ported from groundstation/gnc_mirror/) implements it; until then
+// DisarmedFlightSoftware does, and the host unit tests use a small test double.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+
+#include "param_def.h"
+#include "text.h"
+#include "types.h"
+
+namespace vtvl {
+
+// Values equal MAV_RESULT (static_assert in comms.cpp) so an ack is a cast.
+enum class CommandResult : uint8_t {
+    accepted = 0,
+    temporarily_rejected = 1,
+    denied = 2,
+    unsupported = 3,
+    failed = 4,
+};
+
+// Why a command or a parameter change was refused; Comms sends it as STATUSTEXT.
+struct Reason {
+    char text[51] = {0};  // STATUSTEXT carries 50 chars
+    void set(const char* s) { copy_text(text, sizeof(text), s); }
+    bool empty() const { return text[0] == '\0'; }
+};
+
+// The setpoint carried by MAV_CMD_VTVL_SETPOINT and the VTVL_SETPOINT message; field
+// names as VTVL_SETPOINT. Angles are relative to upright (VEHICLE.md display angles).
+struct Setpoint {
+    uint16_t mask = 0;           // VTVL_SETPOINT_MASK
+    Quat q{{1.0f, 0.0f, 0.0f, 0.0f}};
+    float roll = 0.0f, pitch = 0.0f, yaw = 0.0f;   // rad
+    float alt = 0.0f;            // m, CG height minus standing height
+    float east = 0.0f, north = 0.0f;               // m, ENU
+    float throttle = 0.0f;       // 0..1
+};
+
+struct ParamValue {
+    char name[kParamNameLen + 1] = {0};
+    float value = 0.0f;          // integers C-cast encoded (3 is sent as 3.0f)
+    ParamType type = ParamType::real32;
+};
+
+// What the telemetry scheduler reads. Field names follow VTVL_STATE / VTVL_ACTUATORS.
+// has_estimate is false until an estimator runs: state messages are then not sent at
+// all rather than sent with invented numbers.
+struct TelemetrySnapshot {
+    uint64_t time_usec = 0;
+    bool armed = false;
+    uint8_t flight_mode = 0;     // VTVL_FLIGHT_MODE
+    bool has_estimate = false;
+    Vec3 pos_enu{};
+    Vec3 vel_enu{};
+    Quat q{{1.0f, 0.0f, 0.0f, 0.0f}};
+    Vec3 rates_body{};
+    float tilt = 0.0f;
+    uint16_t estimator_flags = 0;
+    uint16_t failsafe_flags = 0;
+    // actuators (VTVL_ACTUATORS)
+    ActuatorPwm pwm;
+    float tvc_pitch_cmd = 0.0f, tvc_yaw_cmd = 0.0f;  // rad
+    float main_throttle = 0.0f, roll_left_throttle = 0.0f, roll_right_throttle = 0.0f;
+    uint8_t saturation = 0;
+    Setpoint setpoint;
+    bool has_power = false;
+    PowerSample power;
+    bool has_imu = false;
+    ImuSample imu;               // last raw sample in body axes (mirror stream)
+};
+
+class FlightSoftwareApi {
+ public:
+    // --- commands (Reason filled when refused; Comms forwards it as STATUSTEXT) ---
+    virtual CommandResult arm(Reason& why) = 0;
+    // force = kill (param2 21196): accepted in any state, outputs cut at once.
+    virtual CommandResult disarm(bool force, Reason& why) = 0;
+    virtual CommandResult set_mode(uint8_t flight_mode, Reason& why) = 0;
+    virtual CommandResult calibrate(bool gyro_bias, bool level, Reason& why) = 0;
+    virtual CommandResult set_setpoint(const Setpoint& sp, Reason& why) = 0;
+    virtual bool armed() const = 0;
+
+    // --- parameters: index is the row position 0..param_count()-1 ---
+    virtual uint16_t param_count() const = 0;
+    virtual bool get_param(uint16_t index, ParamValue& out) const = 0;
+    virtual int find_param(const char* name) const = 0;  // -1 when unknown
+    // false = refused; the old value stays and Comms echoes it with the reason.
+    virtual bool set_param(uint16_t index, float value, Reason& why) = 0;
+
+    // --- sensors and loops ---
+    // One fast-loop step on one IMU sample; returns what goes to the pins.
+    virtual ActuatorPwm fast_step(const ImuSample& imu) = 0;
+    // Called every loop pass with or without a fresh sample, so a dead IMU path trips
+    // the stale failsafe from the scheduler (VEHICLE.md defect 3); returns the pins.
+    virtual ActuatorPwm service(uint64_t now_us) = 0;
+    virtual void on_tof(const TofSample& s) = 0;
+    virtual void on_gnss(const GnssSample& s) = 0;
+    virtual void on_power(const PowerSample& s) = 0;
+    virtual void on_gcs_heartbeat(uint64_t now_us) = 0;  // link-loss failsafe input
+
+    virtual void telemetry(TelemetrySnapshot& out) const = 0;
+
+ protected:
+    ~FlightSoftwareApi() = default;
+};
+
+}  // namespace vtvl

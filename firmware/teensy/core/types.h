@@ -1,0 +1,72 @@
+// Plain-data samples crossing the flight-software boundary: the C++ mirror of
+// groundstation/gnc_mirror/types.py, with the same struct and field names so the GNC
+// port reads the same in both languages.
+//
+// Body-frame vectors use the paper's body axes (x_B up the nose, FRD), so they equal
+// HIL_SENSOR / HIGHRES_IMU fields unchanged. Times are integer microseconds on the
+// vehicle's clock (monotonic since boot; in lockstep SITL the simulation's clock).
+#pragma once
+
+#include <array>
+#include <cstdint>
+
+namespace vtvl {
+
+using Vec3 = std::array<float, 3>;   // gnc_mirror.quat.Vec3
+using Quat = std::array<float, 4>;   // (w, x, y, z), rotates body vectors into ENU
+
+struct ImuSample {
+    uint64_t time_us = 0;
+    Vec3 gyro_rad_s{};    // body rates (p, q, r)
+    Vec3 accel_m_s2{};    // specific force, body axes (reads +g along x_B upright at rest)
+};
+
+struct TofSample {
+    uint64_t time_us = 0;
+    float range_m = 0.0f;  // slant range along -x_B
+    bool valid = false;
+};
+
+struct GnssSample {
+    uint64_t time_us = 0;
+    double lat_deg = 0.0;  // double: float's 24-bit mantissa is ~1 m at these magnitudes
+    double lon_deg = 0.0;
+    bool fix = false;
+};
+
+struct PowerSample {
+    uint64_t time_us = 0;
+    float voltage_v = 0.0f;
+    float current_a = 0.0f;
+};
+
+// What the flight software writes to its five PWM pins, microseconds. The defaults are
+// the disarmed safe values: EDFs stopped (1000 us), TVC servos centred (1500 us).
+struct ActuatorPwm {
+    float main_us = 1000.0f;
+    float tvc_pitch_us = 1500.0f;
+    float tvc_yaw_us = 1500.0f;
+    float roll_left_us = 1000.0f;
+    float roll_right_us = 1000.0f;
+
+    // HIL_ACTUATOR_CONTROLS channel map (dialect "HIL" comment): controls[0..4].
+    void to_hil_controls(float controls[5]) const {
+        controls[0] = (main_us - 1000.0f) / 1000.0f;
+        controls[1] = (tvc_pitch_us - 1500.0f) / 500.0f;
+        controls[2] = (tvc_yaw_us - 1500.0f) / 500.0f;
+        controls[3] = (roll_left_us - 1000.0f) / 1000.0f;
+        controls[4] = (roll_right_us - 1000.0f) / 1000.0f;
+    }
+
+    static ActuatorPwm from_hil_controls(const float controls[5]) {
+        ActuatorPwm pwm;
+        pwm.main_us = 1000.0f + 1000.0f * controls[0];
+        pwm.tvc_pitch_us = 1500.0f + 500.0f * controls[1];
+        pwm.tvc_yaw_us = 1500.0f + 500.0f * controls[2];
+        pwm.roll_left_us = 1000.0f + 1000.0f * controls[3];
+        pwm.roll_right_us = 1000.0f + 1000.0f * controls[4];
+        return pwm;
+    }
+};
+
+}  // namespace vtvl

@@ -1,0 +1,78 @@
+# Host build of the vtvl firmware: the portable core, its unit tests, the SITL process
+# and a compile-and-link check of the Teensy layer against the Arduino stand-in.
+#
+#   cmake -S firmware/teensy/host -B firmware/teensy/build/host && cmake --build ... -j2
+#
+# Headers are generated before anything compiles: the MAVLink C library from
+# dialects/vtvl.xml (groundstation.dialect.generate_c_headers) and vtvl_params.h from
+# groundstation/gnc_mirror/params.py (tools/gen_params.py). VTVL_GENERATED_DIR moves them
+# (the tests use a private build directory so parallel builds never share one).
+cmake_minimum_required(VERSION 3.16)
+project(vtvl_firmware_host CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo)
+endif()
+
+get_filename_component(FW_DIR "${CMAKE_CURRENT_SOURCE_DIR}/.." ABSOLUTE)
+get_filename_component(REPO_DIR "${FW_DIR}/../.." ABSOLUTE)
+set(VTVL_GENERATED_DIR "${FW_DIR}/generated" CACHE PATH "where generated headers go")
+if(EXISTS "${REPO_DIR}/.venv/bin/python")
+  set(_py "${REPO_DIR}/.venv/bin/python")
+else()
+  set(_py python3)
+endif()
+set(VTVL_PYTHON "${_py}" CACHE FILEPATH "Python with the vtvl package (pymavlink)")
+
+set(GEN_MAVLINK "${VTVL_GENERATED_DIR}/mavlink/vtvl/mavlink.h")
+set(GEN_PARAMS "${VTVL_GENERATED_DIR}/vtvl_params.h")
+add_custom_command(
+  OUTPUT "${GEN_MAVLINK}"
+  COMMAND "${VTVL_PYTHON}" "${FW_DIR}/tools/gen_mavlink.py" --out "${VTVL_GENERATED_DIR}"
+  COMMAND "${CMAKE_COMMAND}" -E touch "${GEN_MAVLINK}"
+  DEPENDS "${REPO_DIR}/dialects/vtvl.xml" "${FW_DIR}/tools/gen_mavlink.py"
+  WORKING_DIRECTORY "${REPO_DIR}"
+  COMMENT "mavgen: dialects/vtvl.xml -> ${VTVL_GENERATED_DIR}/mavlink")
+add_custom_command(
+  OUTPUT "${GEN_PARAMS}"
+  COMMAND "${VTVL_PYTHON}" "${FW_DIR}/tools/gen_params.py" --out "${VTVL_GENERATED_DIR}"
+  COMMAND "${CMAKE_COMMAND}" -E touch "${GEN_PARAMS}"
+  DEPENDS "${FW_DIR}/tools/gen_params.py" "${REPO_DIR}/groundstation/gnc_mirror/params.py"
+          "${REPO_DIR}/groundstation/vehicle.py"
+  WORKING_DIRECTORY "${REPO_DIR}"
+  COMMENT "gen_params: gnc_mirror/params.py -> vtvl_params.h")
+add_custom_target(vtvl_generated DEPENDS "${GEN_MAVLINK}" "${GEN_PARAMS}")
+
+set(WARN -Wall -Wextra -Werror)
+
+# --- the portable core ----------------------------------------------------------------
+file(GLOB CORE_SOURCES CONFIGURE_DEPENDS "${FW_DIR}/core/*.cpp")
+add_library(vtvl_core STATIC ${CORE_SOURCES})
+add_dependencies(vtvl_core vtvl_generated)
+target_include_directories(vtvl_core PUBLIC "${FW_DIR}/core" "${VTVL_GENERATED_DIR}")
+# The generated MAVLink library is third-party code we may not edit: -isystem keeps
+# -Werror on our code without failing on its casts.
+target_include_directories(vtvl_core SYSTEM PUBLIC "${VTVL_GENERATED_DIR}")
+target_compile_options(vtvl_core PRIVATE ${WARN})
+
+# --- host unit tests of drivers and comms ---------------------------------------------
+file(GLOB TEST_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/tests/*.cpp")
+add_executable(vtvl_host_tests ${TEST_SOURCES})
+target_link_libraries(vtvl_host_tests PRIVATE vtvl_core)
+target_include_directories(vtvl_host_tests PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}")
+target_compile_options(vtvl_host_tests PRIVATE ${WARN})
+
+# --- the SITL process -----------------------------------------------------------------
+add_executable(vtvl_sitl sitl_main.cpp udp_io.cpp serial_io.cpp file_storage.cpp)
+target_link_libraries(vtvl_sitl PRIVATE vtvl_core)
+target_compile_options(vtvl_sitl PRIVATE ${WARN})
+
+# --- the Teensy layer, compiled and linked against the Arduino stand-in ----------------
+file(GLOB TEENSY_SOURCES CONFIGURE_DEPENDS "${FW_DIR}/teensy/*.cpp")
+add_executable(teensy_layer_check ${TEENSY_SOURCES} "${FW_DIR}/stand_in/stand_in.cpp")
+target_include_directories(teensy_layer_check PRIVATE "${FW_DIR}/stand_in" "${FW_DIR}/teensy")
+target_link_libraries(teensy_layer_check PRIVATE vtvl_core)
+target_compile_options(teensy_layer_check PRIVATE ${WARN})

@@ -1,0 +1,170 @@
+// vtvl_sitl: the firmware core as a host process speaking MAVLink over UDP or a serial
+// device (a pty standing in for the Teensy's USB serial).
+//
+//   vtvl_sitl --udp 127.0.0.1:PORT        bind, answer the latest sender (port 0: any)
+//   vtvl_sitl --udp-out 127.0.0.1:PORT    send to a fixed address
+//   vtvl_sitl --serial /dev/pts/N [--baud 115200]
+//   options:  --storage FILE (signing key/timestamp; default in RAM)  --link usb|radio
+//
+// Lockstep HIL: each HIL_SENSOR is answered by exactly one HIL_ACTUATOR_CONTROLS stamped
+// with its time_usec (Comms::handle_hil_sensor).
+//
+// NOTE: until the GNC core is ported from groundstation/gnc_mirror/, the flight
+// software here is DisarmedFlightSoftware: every HIL_ACTUATOR_CONTROLS carries the
+// disarmed safe outputs (main and roll EDFs 1000 us -> 0.0, TVC servos 1500 us -> 0.0),
+// and arming is refused with a STATUSTEXT. This process does not fly the vehicle.
+#include <poll.h>
+#include <signal.h>
+#include <sys/socket.h>
+#include <netinet/in.h>
+#include <arpa/inet.h>
+
+#include <cerrno>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+
+#include "comms.h"
+#include "disarmed_flight_software.h"
+#include "file_storage.h"
+#include "serial_io.h"
+#include "sitl_clock.h"
+#include "udp_io.h"
+#include "vtvl_params.h"
+
+namespace {
+
+volatile sig_atomic_t g_stop = 0;
+void on_signal(int) { g_stop = 1; }
+
+int usage(const char* msg) {
+    std::fprintf(stderr,
+                 "vtvl_sitl: %s\n"
+                 "usage: vtvl_sitl (--udp HOST:PORT | --udp-out HOST:PORT | --serial PATH "
+                 "[--baud N]) [--storage FILE] [--link usb|radio]\n",
+                 msg);
+    return 2;
+}
+
+bool split_host_port(const char* s, char* host, size_t host_len, uint16_t& port) {
+    const char* colon = std::strrchr(s, ':');
+    if (colon == nullptr || colon == s || static_cast<size_t>(colon - s) >= host_len) return false;
+    std::memcpy(host, s, static_cast<size_t>(colon - s));
+    host[colon - s] = '\0';
+    char* end = nullptr;
+    const long p = std::strtol(colon + 1, &end, 10);
+    if (*end != '\0' || p < 0 || p > 65535) return false;
+    port = static_cast<uint16_t>(p);
+    return true;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    const char* udp = nullptr;
+    const char* udp_out = nullptr;
+    const char* serial = nullptr;
+    const char* storage_path = nullptr;
+    long baud = 115200;
+    vtvl::CommsConfig cfg;
+    for (int i = 1; i < argc; ++i) {
+        const char* a = argv[i];
+        const char* v = i + 1 < argc ? argv[i + 1] : nullptr;
+        if (std::strcmp(a, "--help") == 0 || std::strcmp(a, "-h") == 0) {
+            usage("the vtvl firmware core as a host process");
+            return 0;
+        }
+        if (v == nullptr) return usage("missing value");
+        if (std::strcmp(a, "--udp") == 0) {
+            udp = v;
+        } else if (std::strcmp(a, "--udp-out") == 0) {
+            udp_out = v;
+        } else if (std::strcmp(a, "--serial") == 0) {
+            serial = v;
+        } else if (std::strcmp(a, "--baud") == 0) {
+            baud = std::strtol(v, nullptr, 10);
+        } else if (std::strcmp(a, "--storage") == 0) {
+            storage_path = v;
+        } else if (std::strcmp(a, "--link") == 0) {
+            if (std::strcmp(v, "usb") == 0) {
+                cfg.link = vtvl::LinkKind::usb;
+            } else if (std::strcmp(v, "radio") == 0) {
+                cfg.link = vtvl::LinkKind::radio;
+            } else {
+                return usage("--link is usb or radio");
+            }
+        } else {
+            return usage("unknown option");
+        }
+        ++i;
+    }
+    if ((udp != nullptr) + (udp_out != nullptr) + (serial != nullptr) != 1) {
+        return usage("give exactly one of --udp, --udp-out, --serial");
+    }
+
+    static vtvl::UdpIO udp_io;  // static: 64 KiB datagram buffer off the stack
+    static vtvl::SerialIO serial_io;
+    vtvl::ByteIO* io = nullptr;
+    int fd = -1;
+    char host[64];
+    uint16_t port = 0;
+    if (udp || udp_out) {
+        if (!split_host_port(udp ? udp : udp_out, host, sizeof(host), port)) {
+            return usage("address is HOST:PORT");
+        }
+        const bool ok = udp ? udp_io.open_server(host, port) : udp_io.open_client(host, port);
+        if (!ok) {
+            std::fprintf(stderr, "vtvl_sitl: cannot open udp %s:%u: %s\n", host, port,
+                         std::strerror(errno));
+            return 2;
+        }
+        io = &udp_io;
+        fd = udp_io.fd();
+        sockaddr_in bound{};
+        socklen_t len = sizeof(bound);
+        getsockname(fd, reinterpret_cast<sockaddr*>(&bound), &len);
+        std::printf("vtvl_sitl: udp %s %s:%u\n", udp ? "listening" : "sending", host,
+                    udp ? ntohs(bound.sin_port) : port);
+    } else {
+        if (!serial_io.open(serial, static_cast<uint32_t>(baud))) {
+            std::fprintf(stderr, "vtvl_sitl: cannot open %s: %s\n", serial, std::strerror(errno));
+            return 2;
+        }
+        io = &serial_io;
+        fd = serial_io.fd();
+        std::printf("vtvl_sitl: serial %s\n", serial);
+    }
+    std::printf("vtvl_sitl: flight software = disarmed stand-in (GNC core not ported), "
+                "%u parameters, table %.16s\n",
+                static_cast<unsigned>(vtvl::params::kCount), vtvl::params::kTableSha256);
+    std::fflush(stdout);
+
+    signal(SIGINT, on_signal);
+    signal(SIGTERM, on_signal);
+    signal(SIGPIPE, SIG_IGN);
+
+    static vtvl::FileStorage storage(storage_path);
+    static vtvl::DisarmedFlightSoftware fsw;
+    static vtvl::Comms comms(*io, fsw, storage, cfg);
+    vtvl::SitlClock clock;
+    comms.begin(clock.now_us());
+
+    uint32_t hil_seen = 0;
+    while (!g_stop) {
+        pollfd pfd{fd, POLLIN, 0};
+        ::poll(&pfd, 1, 1);  // wake at once on input: lockstep latency is the simulator's RTF
+        comms.poll(clock.now_us());
+        if (comms.stats().hil_sensor_rx != hil_seen) {
+            hil_seen = comms.stats().hil_sensor_rx;
+            vtvl::TelemetrySnapshot snap;
+            fsw.telemetry(snap);
+            clock.on_hil_time(snap.imu.time_us);
+        }
+        fsw.service(clock.now_us());
+    }
+    const vtvl::CommsStats& s = comms.stats();
+    std::printf("vtvl_sitl: stop rx=%u tx=%u hil_in=%u hil_out=%u rejected_sig=%u parse_err=%u\n",
+                s.rx_messages, s.tx_messages, s.hil_sensor_rx, s.hil_actuator_tx,
+                s.rx_rejected_signature, s.rx_parse_errors);
+    return 0;
+}
