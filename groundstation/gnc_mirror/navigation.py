@@ -289,7 +289,6 @@ class Navigator:
             self.alt_initialised = True
             return self._tof_accept(sample.time_us, "initialised")
         if abs(e) > self.tof_gate_m:
-            self.tof_outliers += 1
             self._tof_streak += 1
             if self._tof_streak >= self.tof_reset_count:
                 self._pz = alt
@@ -297,6 +296,7 @@ class Navigator:
                 self._bz = 0.0
                 self.tof_resets += 1
                 return self._tof_accept(sample.time_us, "reset after outliers")
+            self.tof_outliers += 1
             self.tof_reason = "outlier"
             return False
         dt = self._interval_s(sample.time_us, self._tof_time_us, self.tof_dt_max_s)
@@ -336,7 +336,6 @@ class Navigator:
             return self._gnss_accept(time_us, "initialised")
         ex, ey = me - self._px, mn - self._py
         if math.hypot(ex, ey) > self.gnss_gate_m:
-            self.gnss_outliers += 1
             self._gnss_streak += 1
             if self._gnss_streak >= self.gnss_reset_count:
                 self._px, self._py = me, mn
@@ -344,6 +343,7 @@ class Navigator:
                 self._bx = self._by = 0.0
                 self.gnss_resets += 1
                 return self._gnss_accept(time_us, "reset after outliers")
+            self.gnss_outliers += 1
             self.gnss_reason = "outlier"
             return False
         dt = self._interval_s(time_us, self._gnss_time_us, self.gnss_dt_max_s)

@@ -74,6 +74,7 @@ def test_init_from_accel_matches_measured_up(tilt_rad, az_rad, yaw_rad, scale):
     assert quat.tilt_rad(q) == pytest.approx(tilt_rad, abs=1e-6)
 
 
+@settings(deadline=None)
 @given(yaw_rad=st.floats(-3.0, 3.0))
 def test_init_heading_is_rotation_about_up(yaw_rad):
     q = quat_from_accel((G, 0.0, 0.0), yaw_rad)

@@ -44,7 +44,7 @@ def both(biased_run):
 
 
 def test_both_converge_on_the_same_data(both):
-    for kind, (f, err) in both.items():
+    for kind, (_f, err) in both.items():
         tail = err[int(8.0 / DT):]
         assert np.sqrt(np.mean(tail ** 2)) < 0.5 * SIGMA_U, kind
         assert tail.max() < 1.5 * SIGMA_U, kind
