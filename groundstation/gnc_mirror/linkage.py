@@ -58,7 +58,8 @@ __all__ = [
     "servo_gimbal_table",
 ]
 
-_TWO_PI = 2.0 * math.pi
+#: The vehicle's linkage (VEHICLE.md geometry, paper's Fig. 9 L2 and phi0).
+DEFAULT_GEOMETRY = LinkageGeometry()
 
 
 def _wrap_rad(a: float) -> float:
@@ -122,7 +123,7 @@ def _branch_nearest(geom: LinkageGeometry, coupler_mm: float,
     return None if best is None else best[1:]
 
 
-def select_branch(geom: LinkageGeometry = LinkageGeometry()) -> int:
+def select_branch(geom: LinkageGeometry = DEFAULT_GEOMETRY) -> int:
     """Assembly branch (+1/-1) of ``geom`` whose centre is nearest the target centre."""
     found = _branch_nearest(geom, geom.coupler_mm, math.radians(geom.crank_center_deg))
     if found is None:
@@ -141,7 +142,7 @@ class Linkage:
     __slots__ = ("geom", "branch", "_ax", "_ay", "_r1", "_l2", "_l4", "_phi0", "_theta_c",
                  "_inv_sign", "_k_fwd", "_dx", "_dy")
 
-    def __init__(self, geom: LinkageGeometry = LinkageGeometry()) -> None:
+    def __init__(self, geom: LinkageGeometry = DEFAULT_GEOMETRY) -> None:
         self.geom = geom
         self.branch = select_branch(geom)
         self._dx, self._dy = geom.rocker_pivot_mm
@@ -199,7 +200,7 @@ def linkage_for(geom: LinkageGeometry) -> Linkage:
     return Linkage(geom)
 
 
-def gimbal_from_servo_rad(servo_rad: float, geom: LinkageGeometry = LinkageGeometry()) -> float:
+def gimbal_from_servo_rad(servo_rad: float, geom: LinkageGeometry = DEFAULT_GEOMETRY) -> float:
     """Gimbal deflection from neutral (rad) for a servo angle from centre (rad).
 
     Monotonic increasing, positive servo -> positive gimbal; see the module docstring for
@@ -208,7 +209,7 @@ def gimbal_from_servo_rad(servo_rad: float, geom: LinkageGeometry = LinkageGeome
     return linkage_for(geom).gimbal_from_servo_rad(servo_rad)
 
 
-def servo_from_gimbal_rad(gimbal_rad: float, geom: LinkageGeometry = LinkageGeometry()) -> float:
+def servo_from_gimbal_rad(gimbal_rad: float, geom: LinkageGeometry = DEFAULT_GEOMETRY) -> float:
     """Servo angle from centre (rad) that puts the gimbal at ``gimbal_rad`` (exact inverse)."""
     return linkage_for(geom).servo_from_gimbal_rad(gimbal_rad)
 
@@ -248,7 +249,7 @@ def _objective_deg2(x, geom: LinkageGeometry) -> float:
             + (abs(math.degrees(dd)) - swing) ** 2)
 
 
-def optimize_linkage(geom: LinkageGeometry = LinkageGeometry(),
+def optimize_linkage(geom: LinkageGeometry = DEFAULT_GEOMETRY,
                      start_coupler_mm: float = 140.0,
                      start_crank_center_deg: float = -120.0,
                      xatol: float = 1e-8, fatol: float = 1e-8) -> LinkageDesign:
@@ -295,7 +296,7 @@ class TableRow:
     error_deg: float            # gimbal - linear
 
 
-def servo_gimbal_table(geom: LinkageGeometry = LinkageGeometry(),
+def servo_gimbal_table(geom: LinkageGeometry = DEFAULT_GEOMETRY,
                        step_deg: float = 5.0) -> list[TableRow]:
     """Servo angle -> gimbal angle over the crank stroke, against the straight line.
 
@@ -316,6 +317,6 @@ def servo_gimbal_table(geom: LinkageGeometry = LinkageGeometry(),
     return rows
 
 
-def linear_deviation_deg(geom: LinkageGeometry = LinkageGeometry(), step_deg: float = 0.5) -> float:
+def linear_deviation_deg(geom: LinkageGeometry = DEFAULT_GEOMETRY, step_deg: float = 0.5) -> float:
     """Largest |gimbal - straight line| over the stroke, degrees (about 1.2 deg)."""
     return max(abs(r.error_deg) for r in servo_gimbal_table(geom, step_deg))

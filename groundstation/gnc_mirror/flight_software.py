@@ -1,0 +1,632 @@
+"""The scheduler: the flight software's 500 Hz fast loop and 50 Hz slow loop.
+
+``FlightSoftware.step`` is *the* definition of what the vehicle does each period: the
+Python SIL vehicle runs it, and the C++ firmware (``firmware/teensy/core``) follows it
+step for step so the two can be compared sample by sample. It is deterministic in its
+inputs: no wall clock, no randomness; time is the ``now_us`` the caller passes.
+
+Fast loop, every call (dRehmFlight's order, shared/ARCHITECTURE.md):
+
+1. read IMU: a new sample (``imu`` not ``None``) is mapped to body axes, its gyro bias
+   removed and low-passed (:class:`~.ahrs.ImuPreFilter`); rest calibration accumulates;
+2. AHRS update (Madgwick or MEKF, AHRS_TYPE) with the sample interval; navigation predict;
+3. slow loop, every LOOP_SLOW_DIV-th call: battery, ToF and GNSS updates (the latest
+   sample given since the last slow loop), outer loops (altitude -> thrust, position ->
+   tilt -> attitude setpoint), landing logic, estimator flags;
+4. setpoints -> attitude control (quaternion error, rate loop) at the fast rate;
+5. mixer -> gimbal, throttles, PWM;
+6. failsafe checks on every call, sample or not (VEHICLE.md defect 3): a KILL takes
+   effect on the outputs of this very call;
+7. outputs: the returned :class:`~.types.ActuatorPwm`.
+
+A missing IMU sample (``imu=None``, dropout) keeps the last attitude and rates; the
+IMU-stale failsafe kills the outputs 200 ms (FS_IMU_TIMEOUT) after the last sample.
+All state is in :attr:`FlightSoftware.state`, a plain dataclass.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+from groundstation.vehicle import DEFAULT_VEHICLE, VehicleDescription
+
+from .ahrs import ImuPreFilter, create_ahrs, sensor_to_body
+from .calibration import RestCalibrator
+from .control import (
+    AltitudeController,
+    AttitudeController,
+    AttitudeInfo,
+    PositionController,
+    attitude_from_tilt,
+)
+from .enums import Axis, EstimatorFlags, Failsafe, FlightMode, Loop, Saturation, SetpointMask
+from .geo import enu_from_geodetic
+from .mixer import Mixer, MixerOutput
+from .modes import FLYING_MODES, FailsafeMonitor, PrearmInputs, check_mode_change, prearm_failures
+from .navigation import Navigator
+from .params import ParamTable
+from .pid import PidInfo
+from .quat import Q_UP, Quat, Vec3, display_angles, from_display_angles
+from .types import ActuatorPwm, GnssSample, ImuSample, PowerSample, TofSample
+
+__all__ = ["FlightSoftware", "FlightState", "Setpoint", "StatusText", "Severity"]
+
+
+class Severity:
+    """MAV_SEVERITY values for status texts."""
+
+    EMERGENCY, ALERT, CRITICAL, ERROR, WARNING, NOTICE, INFO, DEBUG = range(8)
+
+
+@dataclass(slots=True)
+class StatusText:
+    time_us: int
+    severity: int
+    text: str
+
+
+_ALL_SP = (SetpointMask.ATTITUDE_QUAT | SetpointMask.ALTITUDE | SetpointMask.POSITION
+           | SetpointMask.THROTTLE)
+
+
+@dataclass(slots=True)
+class Setpoint:
+    """What the pilot or ground station asks for (VTVL_SETPOINT).
+
+    Angles relative to upright (display angles); ``q`` is body -> ENU. ``throttle`` is the
+    main thrust fraction in ATTITUDE mode. ``mask`` (VTVL_SETPOINT_MASK) says which fields
+    :meth:`FlightSoftware.set_setpoint` applies; ATTITUDE_EULER builds ``q`` from
+    ``roll/pitch/yaw``.
+    """
+
+    q: Quat = Q_UP
+    alt_m: float = 0.0
+    east_m: float = 0.0
+    north_m: float = 0.0
+    throttle: float = 0.0
+    roll_rad: float = 0.0
+    pitch_rad: float = 0.0
+    yaw_rad: float = 0.0
+    mask: int = int(_ALL_SP)
+
+    @classmethod
+    def from_display(cls, roll_rad: float = 0.0, pitch_rad: float = 0.0, yaw_rad: float = 0.0,
+                     **fields) -> Setpoint:
+        mask = fields.pop("mask", int(SetpointMask.ATTITUDE_EULER | SetpointMask.ALTITUDE
+                                      | SetpointMask.POSITION | SetpointMask.THROTTLE))
+        return cls(q=from_display_angles(roll_rad, pitch_rad, yaw_rad), roll_rad=roll_rad,
+                   pitch_rad=pitch_rad, yaw_rad=yaw_rad, mask=mask, **fields)
+
+
+@dataclass(slots=True)
+class FlightState:
+    """Everything the flight software knows, in plain data (compared with the firmware)."""
+
+    time_us: int = 0
+    step_count: int = 0
+    mode: FlightMode = FlightMode.DISARMED
+    armed: bool = False
+    # estimate
+    q: Quat = Q_UP
+    rates_body_rad_s: Vec3 = (0.0, 0.0, 0.0)      # filtered, bias removed
+    accel_body_m_s2: Vec3 = (0.0, 0.0, 0.0)       # filtered
+    pos_enu_m: Vec3 = (0.0, 0.0, 0.0)
+    vel_enu_m_s: Vec3 = (0.0, 0.0, 0.0)
+    alt_m: float = 0.0
+    climb_m_s: float = 0.0
+    tilt_rad: float = 0.0
+    battery_v: float | None = None
+    estimator_flags: int = 0
+    failsafe_flags: int = 0
+    # guidance / control
+    setpoint: Setpoint = field(default_factory=Setpoint)     # active setpoint
+    q_sp: Quat = Q_UP                                        # attitude setpoint in use
+    thrust_sp: float = 0.0                                   # main thrust fraction
+    tilt_sp_en_rad: tuple[float, float] = (0.0, 0.0)         # position loop output
+    attitude: AttitudeInfo = field(default_factory=AttitudeInfo)
+    alt_info: PidInfo = field(default_factory=PidInfo)
+    east_info: PidInfo = field(default_factory=PidInfo)
+    north_info: PidInfo = field(default_factory=PidInfo)
+    outer_saturation: int = 0                                # TILT_SETPOINT bit
+    actuators: MixerOutput = field(default_factory=MixerOutput)
+    # timing of the inputs (vehicle us), None = never
+    last_imu_us: int | None = None
+    last_link_us: int | None = None
+    last_tof_us: int | None = None          # last accepted ToF range
+    last_gnss_us: int | None = None         # last accepted GNSS fix
+    gnss_home_deg: tuple[float, float] | None = None
+    calibrating: bool = False
+    events: deque = field(default_factory=lambda: deque(maxlen=32))
+
+    @property
+    def saturation(self) -> int:
+        """VTVL_SATURATION bits of this step (mixer, rate and tilt setpoints)."""
+        return self.actuators.saturation | self.attitude.saturation | self.outer_saturation
+
+    def controller_records(self) -> list[tuple[Axis, Loop, PidInfo]]:
+        """(axis, loop, info) of every loop, as VTVL_CONTROLLER records."""
+        a = self.attitude
+        return [
+            (Axis.ROLL, Loop.ANGLE, a.angle[0]), (Axis.PITCH, Loop.ANGLE, a.angle[1]),
+            (Axis.YAW, Loop.ANGLE, a.angle[2]),
+            (Axis.ROLL, Loop.RATE, a.rate[0]), (Axis.PITCH, Loop.RATE, a.rate[1]),
+            (Axis.YAW, Loop.RATE, a.rate[2]),
+            (Axis.ALTITUDE, Loop.POSITION, self.alt_info),
+            (Axis.EAST, Loop.POSITION, self.east_info),
+            (Axis.NORTH, Loop.POSITION, self.north_info),
+        ]
+
+
+_E_IMU = int(EstimatorFlags.IMU_HEALTHY)
+_E_CONV = int(EstimatorFlags.AHRS_CONVERGED)
+
+
+def _finite3(v) -> bool:
+    return math.isfinite(v[0]) and math.isfinite(v[1]) and math.isfinite(v[2])
+
+
+class FlightSoftware:
+    """The vehicle's flight software (module docstring for the loop).
+
+    Parameters
+    ----------
+    params : a :class:`~.params.ParamTable`, a mapping of overrides, or None (defaults).
+    vehicle : the vehicle description (linkage, thrust curve, geometry).
+    """
+
+    def __init__(self, params: ParamTable | Mapping[str, float] | None = None,
+                 vehicle: VehicleDescription = DEFAULT_VEHICLE) -> None:
+        if isinstance(params, ParamTable):
+            self.params = params
+        else:
+            self.params = ParamTable(params)
+        self.vehicle = vehicle
+        self.state = FlightState()
+        self.nav = Navigator.from_vehicle(vehicle)
+        self.attitude = AttitudeController()
+        self.altitude = AltitudeController()
+        self.position = PositionController()
+        self.mixer = Mixer(self.params, vehicle)
+        self.failsafe = FailsafeMonitor(self.params)
+        self._build_estimators()
+        self._apply_params()
+        self.state.actuators = self.mixer.safe()
+        self._prev_imu_sample_us: int | None = None
+        self._conv_since_us: int | None = None
+        self._land_since_us: int | None = None
+        self._pending_tof: TofSample | None = None
+        self._pending_gnss: GnssSample | None = None
+        self._pending_power: PowerSample | None = None
+        self._cal_level = False
+        self._cal_gyro = False
+        self._flying = False
+
+    # ------------------------------------------------------------------ configuration
+
+    def _estimator_key(self) -> tuple:
+        p = self.params
+        return (int(p["LOOP_FAST_HZ"]), int(p["AHRS_TYPE"]), p["IMU_GYRO_LPF_HZ"],
+                p["IMU_ACC_LPF_HZ"])
+
+    def _build_estimators(self) -> None:
+        """(Re)build pre-filter and AHRS, keeping the gyro bias and the attitude."""
+        p = self.params
+        self._est_key = self._estimator_key()
+        self._fast_hz = int(p["LOOP_FAST_HZ"])
+        self._dt_s = 1.0 / self._fast_hz
+        g_lpf, a_lpf = p["IMU_GYRO_LPF_HZ"], p["IMU_ACC_LPF_HZ"]
+        old_pre = getattr(self, "prefilter", None)
+        self.prefilter = ImuPreFilter(self._dt_s, g_lpf if g_lpf > 0 else None,
+                                      a_lpf if a_lpf > 0 else None)
+        if old_pre is not None:
+            self.prefilter.set_gyro_bias(old_pre.gyro_bias_rad_s)
+        old = getattr(self, "ahrs", None)
+        self._ahrs_type = int(p["AHRS_TYPE"])
+        if self._ahrs_type == 1:
+            self.ahrs = create_ahrs("mekf")
+        else:
+            self.ahrs = create_ahrs("madgwick", beta=p["AHRS_BETA"])
+        if old is not None and old.initialised:
+            self.ahrs.reset(old.q)
+            self.ahrs.initialised = True
+
+    def _apply_params(self) -> None:
+        """Push the parameter table into every block (on construction and each change)."""
+        p = self.params
+        if self._estimator_key() != self._est_key:
+            self._build_estimators()
+        if hasattr(self.ahrs, "beta"):
+            self.ahrs.beta = p["AHRS_BETA"]
+        self._slow_div = int(p["LOOP_SLOW_DIV"])
+        self._dt_slow_s = self._dt_s * self._slow_div
+        self.attitude.configure(p)
+        self.altitude.configure(p)
+        self.position.configure(p)
+        self.mixer.configure(p)
+        self.failsafe.configure(p)
+        self._imu_timeout_us = p["FS_IMU_TIMEOUT"] * 1e6
+        self._link_timeout_us = p["FS_LINK_TIMEOUT"] * 1e6
+        self._cos_conv = math.cos(p["AHRS_CONV_ERR"])
+        self._conv_time_us = p["AHRS_CONV_TIME"] * 1e6
+        self._params_version = p.version
+
+    def set_param(self, name: str, value) -> tuple[bool, str, float | None]:
+        """Set a parameter: (ok, reason, value now held). Refusals keep the old value:
+        unknown name, out of range, NaN/inf, or unsafe to change while armed."""
+        ok, reason, v = self.params.set(name, value, armed=self.state.armed)
+        if ok:
+            self._apply_params()
+        return ok, reason, v
+
+    # ------------------------------------------------------------------ events
+
+    def _event(self, severity: int, text: str) -> None:
+        self.state.events.append(StatusText(self.state.time_us, severity, text))
+
+    def pop_events(self) -> list[StatusText]:
+        """Status texts since the last call (oldest first); clears the queue."""
+        out = list(self.state.events)
+        self.state.events.clear()
+        return out
+
+    # ------------------------------------------------------------------ commands
+
+    def on_gcs_heartbeat(self, now_us: int) -> None:
+        """A ground-station heartbeat arrived (feeds the link-loss failsafe)."""
+        self.state.last_link_us = int(now_us)
+
+    def _link_ok(self) -> bool:
+        st = self.state
+        return st.last_link_us is not None and \
+            st.time_us - st.last_link_us <= self._link_timeout_us
+
+    def _imu_healthy(self) -> bool:
+        st = self.state
+        return st.last_imu_us is not None and \
+            st.time_us - st.last_imu_us <= self._imu_timeout_us
+
+    def prearm_failures(self) -> list[str]:
+        """Why arming would be refused now (empty: it would be accepted)."""
+        st = self.state
+        return prearm_failures(PrearmInputs(
+            imu_healthy=self._imu_healthy(),
+            ahrs_converged=bool(st.estimator_flags & EstimatorFlags.AHRS_CONVERGED),
+            tilt_rad=st.tilt_rad, throttle_sp=st.setpoint.throttle,
+            battery_v=st.battery_v, link_ok=self._link_ok(),
+            calibrating=st.calibrating), self.params)
+
+    def arm(self) -> tuple[bool, str]:
+        """Arm (DISARMED -> ARMED_IDLE) if every pre-arm check passes."""
+        st = self.state
+        if st.mode != FlightMode.DISARMED:
+            return (False, f"cannot arm in {st.mode.name}" if st.mode == FlightMode.KILL
+                    else "already armed")
+        failures = self.prearm_failures()
+        if failures:
+            reason = "arming refused: " + "; ".join(failures)
+            self._event(Severity.WARNING, reason)
+            return (False, reason)
+        self._set_mode(FlightMode.ARMED_IDLE, "armed")
+        return (True, "armed")
+
+    def disarm(self, force: bool = False) -> tuple[bool, str]:
+        """Disarm. Refused in flight modes unless ``force`` (KILL always disarms)."""
+        st = self.state
+        if st.mode == FlightMode.DISARMED:
+            return (True, "already disarmed")
+        if st.mode in FLYING_MODES and not force:
+            return (False, f"refusing to disarm in {st.mode.name}: land first or force")
+        self._set_mode(FlightMode.DISARMED, "disarmed")
+        return (True, "disarmed")
+
+    def kill(self, reason: str = "kill commanded") -> None:
+        """Cut every output at once (mode KILL, left only by a disarm)."""
+        self._set_mode(FlightMode.KILL, reason, Severity.CRITICAL)
+
+    def set_mode(self, mode: FlightMode | int) -> tuple[bool, str]:
+        """Command a flight mode (VTVL_FLIGHT_MODE): (ok, reason)."""
+        try:
+            mode = FlightMode(int(mode))
+        except ValueError:
+            return (False, f"unknown flight mode {mode!r}")
+        st = self.state
+        if mode == FlightMode.KILL:
+            self.kill()
+            return (True, "killed")
+        if mode == FlightMode.DISARMED:
+            return self.disarm()
+        if mode == FlightMode.ARMED_IDLE and st.mode == FlightMode.DISARMED:
+            return self.arm()
+        ok, reason = check_mode_change(st.mode, mode, pos_ok=self.nav.gnss_valid,
+                                       alt_ok=self.nav.tof_valid)
+        if not ok:
+            return (False, f"{mode.name} refused: {reason}")
+        self._set_mode(mode, f"mode {mode.name}")
+        return (True, f"mode {mode.name}")
+
+    def set_setpoint(self, sp: Setpoint) -> None:
+        """Apply the fields of ``sp`` its mask selects to the active setpoint."""
+        cur = self.state.setpoint
+        m = int(sp.mask)
+        if m & SetpointMask.ATTITUDE_QUAT:
+            cur.q = sp.q
+        elif m & SetpointMask.ATTITUDE_EULER:
+            cur.q = from_display_angles(sp.roll_rad, sp.pitch_rad, sp.yaw_rad)
+        if m & (SetpointMask.ATTITUDE_QUAT | SetpointMask.ATTITUDE_EULER):
+            cur.roll_rad, cur.pitch_rad, cur.yaw_rad = display_angles(cur.q)
+        if m & SetpointMask.ALTITUDE and math.isfinite(sp.alt_m):
+            cur.alt_m = sp.alt_m
+        if m & SetpointMask.POSITION and math.isfinite(sp.east_m) and math.isfinite(sp.north_m):
+            cur.east_m, cur.north_m = sp.east_m, sp.north_m
+        if m & SetpointMask.THROTTLE and math.isfinite(sp.throttle):
+            cur.throttle = min(1.0, max(0.0, sp.throttle))
+        cur.mask |= m
+
+    def calibrate(self, gyro: bool = True, level: bool = False) -> tuple[bool, str]:
+        """Start a rest calibration (gyro bias and/or level); only while disarmed.
+
+        Runs over CAL_TIME of consecutive at-rest samples; the result is announced as a
+        status text and the CALIBRATED estimator flag.
+        """
+        if self.state.mode != FlightMode.DISARMED:
+            return (False, "calibration only while disarmed")
+        if not (gyro or level):
+            return (False, "nothing to calibrate")
+        n = max(1, int(round(self.params["CAL_TIME"] * self._fast_hz)))
+        self.calibrator = RestCalibrator(samples_required=n)
+        self._cal_gyro, self._cal_level = gyro, level
+        self.state.calibrating = True
+        self.state.estimator_flags &= ~int(EstimatorFlags.CALIBRATED)
+        self._event(Severity.INFO, "calibration started: keep the vehicle still")
+        return (True, "calibration started")
+
+    # ------------------------------------------------------------------ mode changes
+
+    def _set_mode(self, mode: FlightMode, text: str, severity: int = Severity.INFO) -> None:
+        st = self.state
+        old = st.mode
+        if mode == old:
+            return
+        st.mode = mode
+        st.armed = mode not in (FlightMode.DISARMED, FlightMode.KILL)
+        self._flying = mode in FLYING_MODES
+        if mode in (FlightMode.DISARMED, FlightMode.KILL):
+            st.actuators = self.mixer.safe()
+            st.thrust_sp = 0.0
+        entering_flight = mode in FLYING_MODES and old not in FLYING_MODES
+        if entering_flight:
+            self.attitude.reset()
+        sp = st.setpoint
+        if mode in (FlightMode.ALT_HOLD, FlightMode.POS_HOLD, FlightMode.LAND) and \
+                old not in (FlightMode.ALT_HOLD, FlightMode.POS_HOLD, FlightMode.LAND):
+            # hold where we are; the ground station moves the setpoint from here
+            sp.alt_m = st.alt_m if old in FLYING_MODES else sp.alt_m
+            self.altitude.reset()
+            self.altitude.pid.reset(integral=0.0)
+        if mode in (FlightMode.POS_HOLD, FlightMode.LAND) and old != FlightMode.POS_HOLD:
+            sp.east_m, sp.north_m = st.pos_enu_m[0], st.pos_enu_m[1]
+            self.position.reset()
+        if mode == FlightMode.LAND:
+            sp.alt_m = st.alt_m
+            self._land_since_us = None
+        self._event(severity, text)
+
+    # ------------------------------------------------------------------ the loop
+
+    def step(self, now_us: int, imu: ImuSample | None, tof: TofSample | None = None,
+             gnss: GnssSample | None = None, power: PowerSample | None = None) -> ActuatorPwm:
+        """One fast-loop period (module docstring); returns the PWM outputs to write."""
+        st = self.state
+        st.time_us = now_us
+        st.step_count += 1
+        if self.params.version != self._params_version:
+            self._apply_params()
+        dt = self._dt_s
+
+        # 1-2. read IMU -> pre-filter -> AHRS -> navigation predict
+        if imu is not None and _finite3(imu.gyro_rad_s) and _finite3(imu.accel_m_s2):
+            prev = self._prev_imu_sample_us
+            dt_imu = (imu.time_us - prev) * 1e-6 if prev is not None else dt
+            if not 0.0 < dt_imu <= 0.05:
+                dt_imu = dt
+            self._prev_imu_sample_us = imu.time_us
+            st.last_imu_us = now_us
+            gyro, accel = self.prefilter.apply(imu.gyro_rad_s, imu.accel_m_s2)
+            ahrs = self.ahrs
+            if not ahrs.initialised:
+                ahrs.init_from_accel(accel)
+            if st.calibrating:
+                self._calibration_sample(imu)
+            q = ahrs.update(gyro, accel, dt_imu)
+            st.q = q
+            st.rates_body_rad_s = gyro
+            st.accel_body_m_s2 = accel
+            self.nav.predict(q, accel, dt_imu)
+            # tilt: angle of x_B from ENU up; up component of x_B is C(q)[2][0]
+            up_z = 2.0 * (q[1] * q[3] - q[0] * q[2])
+            st.tilt_rad = math.acos(up_z if -1.0 <= up_z <= 1.0 else (1.0 if up_z > 0 else -1.0))
+            if not st.armed:
+                self._convergence(now_us, q, accel)
+
+        # pending slow-loop inputs (latest wins)
+        if tof is not None:
+            self._pending_tof = tof
+        if gnss is not None:
+            self._pending_gnss = gnss
+        if power is not None:
+            self._pending_power = power
+
+        # 3. slow loop
+        if st.step_count % self._slow_div == 0:
+            self._slow_loop(now_us)
+
+        # 4-5. control and mixing
+        mode = st.mode
+        if self._flying:
+            att = self.attitude
+            att.set_roll_limits(*self.mixer.roll_limits(st.thrust_sp))
+            u, st.attitude = att.update(st.q, st.q_sp, st.rates_body_rad_s, dt)
+            out = self.mixer.mix(u[0], u[1], u[2], st.thrust_sp)
+        elif mode == FlightMode.ARMED_IDLE:
+            out = self.mixer.idle()
+        else:
+            out = self.mixer.safe()
+
+        # 6. failsafes: every step, sample or not
+        flags, action, reason = self.failsafe.update(
+            now_us, mode, st.last_imu_us, st.last_link_us, st.tilt_rad, st.battery_v,
+            st.last_gnss_us, st.last_tof_us)
+        if flags != st.failsafe_flags:
+            new = flags & ~st.failsafe_flags
+            if new:
+                names = ", ".join(f.name for f in Failsafe if f & new)
+                self._event(Severity.WARNING, f"failsafe: {names}")
+            st.failsafe_flags = flags
+        if st.last_imu_us is not None and now_us - st.last_imu_us <= self._imu_timeout_us:
+            st.estimator_flags |= _E_IMU
+        else:
+            st.estimator_flags &= ~_E_IMU
+        if action is not None and action != mode:
+            if action == FlightMode.KILL:
+                self._set_mode(FlightMode.KILL, reason, Severity.EMERGENCY)
+                out = self.mixer.safe()
+            else:
+                self._set_mode(action, reason, Severity.CRITICAL)
+
+        # 7. outputs
+        st.actuators = out
+        return out.pwm
+
+    # ------------------------------------------------------------------ pieces
+
+    def _convergence(self, now_us: int, q: Quat, accel: Vec3) -> None:
+        """AHRS converged: measured up agrees with the estimate for AHRS_CONV_TIME."""
+        ax, ay, az = accel
+        n = math.sqrt(ax * ax + ay * ay + az * az)
+        w, x, y, z = q
+        # ENU up seen in the body: third row of C(q)
+        ux, uy, uz = 2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)
+        st = self.state
+        if n > 1e-6 and (ux * ax + uy * ay + uz * az) >= self._cos_conv * n:
+            if self._conv_since_us is None:
+                self._conv_since_us = now_us
+            if now_us - self._conv_since_us >= self._conv_time_us:
+                st.estimator_flags |= _E_CONV
+        else:
+            self._conv_since_us = None
+            st.estimator_flags &= ~_E_CONV
+
+    def _calibration_sample(self, imu: ImuSample) -> None:
+        cal = self.calibrator
+        cal.add(sensor_to_body(imu.gyro_rad_s, self.prefilter.mapping),
+                sensor_to_body(imu.accel_m_s2, self.prefilter.mapping))
+        if not cal.done:
+            return
+        st = self.state
+        st.calibrating = False
+        parts = []
+        if self._cal_gyro:
+            b = cal.gyro_bias_rad_s
+            self.prefilter.set_gyro_bias(b)
+            self.prefilter.reset()
+            parts.append("gyro bias ({:.3f}, {:.3f}, {:.3f}) deg/s".format(
+                *(math.degrees(v) for v in b)))
+        if self._cal_level:
+            self.ahrs.reset(cal.level_q())
+            self.ahrs.initialised = True
+            self._conv_since_us = None
+            parts.append(f"level tilt {math.degrees(cal.tilt_rad):.2f} deg")
+        st.estimator_flags |= int(EstimatorFlags.CALIBRATED)
+        self._event(Severity.INFO, "calibration done: " + ", ".join(parts))
+
+    def _slow_loop(self, now_us: int) -> None:
+        st = self.state
+        nav = self.nav
+        dts = self._dt_slow_s
+        q = st.q
+        # battery
+        pw = self._pending_power
+        if pw is not None:
+            self._pending_power = None
+            if math.isfinite(pw.voltage_v):
+                st.battery_v = pw.voltage_v
+        # ToF
+        tof = self._pending_tof
+        if tof is not None:
+            self._pending_tof = None
+            if nav.update_tof(tof, q):
+                st.last_tof_us = now_us
+        # GNSS (the first fix while disarmed sets home)
+        g = self._pending_gnss
+        if g is not None:
+            self._pending_gnss = None
+            if g.fix and math.isfinite(g.lat_deg) and math.isfinite(g.lon_deg):
+                if st.gnss_home_deg is None and not st.armed:
+                    st.gnss_home_deg = (g.lat_deg, g.lon_deg)
+                if st.gnss_home_deg is not None:
+                    e, n = enu_from_geodetic(g.lat_deg, g.lon_deg, *st.gnss_home_deg)
+                    if nav.update_gnss(e, n, g.time_us, q):
+                        st.last_gnss_us = now_us
+        st.pos_enu_m = nav.pos_enu_m
+        st.vel_enu_m_s = nav.vel_enu_m_s
+        st.alt_m = nav.alt_m
+        st.climb_m_s = nav.climb_m_s
+
+        # estimator flags
+        f = st.estimator_flags & (EstimatorFlags.IMU_HEALTHY | EstimatorFlags.AHRS_CONVERGED
+                                  | EstimatorFlags.CALIBRATED)
+        if nav.tof_valid:
+            f |= EstimatorFlags.TOF_VALID
+        if nav.gnss_valid:
+            f |= EstimatorFlags.GNSS_VALID
+        if nav.tof_rejected:
+            f |= EstimatorFlags.TOF_REJECTED
+        if nav.gnss_rejected:
+            f |= EstimatorFlags.GNSS_REJECTED
+        if self._ahrs_type == 1:
+            f |= EstimatorFlags.MEKF
+        st.estimator_flags = int(f)
+
+        # outer loops
+        mode = st.mode
+        sp = st.setpoint
+        st.outer_saturation = 0
+        if mode == FlightMode.ATTITUDE:
+            st.q_sp = sp.q
+            st.thrust_sp = min(sp.throttle, self.params["THR_MAX"])
+        elif mode in (FlightMode.ALT_HOLD, FlightMode.POS_HOLD, FlightMode.LAND):
+            if mode == FlightMode.LAND:
+                sp.alt_m = max(-0.5, sp.alt_m - self.params["LAND_SPEED"] * dts)
+            if mode == FlightMode.POS_HOLD or (mode == FlightMode.LAND and nav.gnss_valid):
+                (te, tn), (st.east_info, st.north_info), sat = self.position.update(
+                    (sp.east_m, sp.north_m), (st.pos_enu_m[0], st.pos_enu_m[1]),
+                    (st.vel_enu_m_s[0], st.vel_enu_m_s[1]), dts)
+                st.tilt_sp_en_rad = (te, tn)
+                if sat:
+                    st.outer_saturation = int(Saturation.TILT_SETPOINT)
+                st.q_sp = attitude_from_tilt(te, tn, sp.roll_rad)
+            elif mode == FlightMode.LAND:
+                st.q_sp = from_display_angles(sp.roll_rad, 0.0, 0.0)
+            else:
+                st.q_sp = sp.q
+            st.thrust_sp, st.alt_info, _ = self.altitude.update(
+                sp.alt_m, st.alt_m, st.climb_m_s, st.tilt_rad, dts)
+            if mode == FlightMode.LAND:
+                self._touchdown(now_us)
+        else:
+            st.q_sp = sp.q
+            st.thrust_sp = 0.0
+
+    def _touchdown(self, now_us: int) -> None:
+        st = self.state
+        p = self.params
+        if st.alt_m < p["LAND_ALT_DET"] and abs(st.climb_m_s) < 0.1:
+            if self._land_since_us is None:
+                self._land_since_us = now_us
+            if now_us - self._land_since_us >= p["LAND_DET_TIME"] * 1e6:
+                self._set_mode(FlightMode.DISARMED, "landed: disarmed")
+        else:
+            self._land_since_us = None
