@@ -15,6 +15,14 @@ Fixed against the paper's appendix (VEHICLE.md "Known defects"):
 The signal chain the paper describes (section "Navigation": rest calibration, low-pass
 pre-filter, then Madgwick) is :class:`ImuPreFilter` (axis mapping, bias, low-pass) in
 front of :class:`Madgwick`. Per-sample methods use plain floats and ``math`` only.
+
+Known limitation (of any accelerometer-levelled AHRS on a thrust-borne vehicle): in
+flight the accelerometer measures the thrust's specific force, which points nearly along
+the body axis whatever the tilt, not gravity. A held tilt therefore drags the estimate
+towards upright at up to ``beta`` rad/s (4.6 deg/s at 0.08); ``accel_reject_m_s2`` only
+helps when ``|a|`` departs from g (climbs, descents). The MEKF's dynamic-noise term
+weakens the same pull. Removing the navigation's kinematic acceleration from ``a``
+before the update is the cure if closed-loop tests show the drift matters.
 """
 
 from __future__ import annotations

@@ -246,6 +246,23 @@ def test_prefilter_maps_removes_bias_and_filters():
     assert G < a[0] < G + 0.5                             # low-passed step
 
 
+def test_reference_board_chain_equals_body_axes_data():
+    """Sensor-axes samples through the mapping give the same attitude as body-axes ones."""
+    q0 = quat.from_display_angles(0.2, 0.1, -0.05)
+    run = imu_run(np.random.default_rng(9), 1.0, q0, rates=rates_wobble,
+                  gyro_sigma=SIGMA_G, accel_sigma=SIGMA_A, substeps=1)
+    # body = (s_z, s_x, s_y)  =>  sensor = (b_y, b_z, b_x)
+    to_sensor = lambda v: (v[1], v[2], v[0])  # noqa: E731
+    pf = ImuPreFilter(DT, None, None, MAPPING_REFERENCE_BOARD)
+    a, b = Madgwick(), Madgwick()
+    a.init_from_accel(run.accel[0])
+    b.init_from_accel(pf.apply(to_sensor(run.gyro[0]), to_sensor(run.accel[0]))[1])
+    for g, acc in zip(run.gyro, run.accel, strict=True):
+        a.update(g, acc, DT)
+        b.update(*pf.apply(to_sensor(g), to_sensor(acc)), DT)
+    assert a.q == pytest.approx(b.q, abs=1e-12)
+
+
 # ----------------------------------------------------------------- rest calibration
 def test_rest_calibration_bias_and_level():
     rng = np.random.default_rng(21)
