@@ -34,9 +34,16 @@ from groundstation.link.stats import LinkStats
 
 # (message, rate in Hz) at a 1 kHz schedule tick
 SCHEDULE_HZ = (
-    ("HIGHRES_IMU", 500), ("VTVL_CONTROLLER", 300), ("VTVL_STATE", 100),
-    ("VTVL_ACTUATORS", 100), ("ATTITUDE_QUATERNION", 50), ("LOCAL_POSITION_NED", 20),
-    ("SERVO_OUTPUT_RAW", 20), ("SYS_STATUS", 2), ("BATTERY_STATUS", 2), ("HEARTBEAT", 1),
+    ("HIGHRES_IMU", 500),
+    ("VTVL_CONTROLLER", 300),
+    ("VTVL_STATE", 100),
+    ("VTVL_ACTUATORS", 100),
+    ("ATTITUDE_QUATERNION", 50),
+    ("LOCAL_POSITION_NED", 20),
+    ("SERVO_OUTPUT_RAW", 20),
+    ("SYS_STATUS", 2),
+    ("BATTERY_STATUS", 2),
+    ("HEARTBEAT", 1),
     ("TIMESYNC", 1),
 )
 
@@ -44,25 +51,85 @@ SCHEDULE_HZ = (
 def _encode(mav, mod, name: str, t_us: int, rng: random.Random):
     f = rng.uniform
     if name == "HIGHRES_IMU":
-        return mav.highres_imu_encode(t_us, f(-1, 1), f(-1, 1), 9.8 + f(-1, 1), f(-1, 1), f(-1, 1),
-                                      f(-1, 1), 0.2, 0.0, 0.4, 1013.0, 0.1, 12.0, 25.0, 0x1FFF, 0)
+        return mav.highres_imu_encode(
+            t_us,
+            f(-1, 1),
+            f(-1, 1),
+            9.8 + f(-1, 1),
+            f(-1, 1),
+            f(-1, 1),
+            f(-1, 1),
+            0.2,
+            0.0,
+            0.4,
+            1013.0,
+            0.1,
+            12.0,
+            25.0,
+            0x1FFF,
+            0,
+        )
     if name == "VTVL_CONTROLLER":
-        return mav.vtvl_controller_encode(t_us, rng.randrange(3), rng.randrange(2), f(-1, 1), f(-1, 1),
-                                          f(-1, 1), f(-1, 1), f(-1, 1), f(-1, 1), 0.0, f(-1, 1), 0)
+        return mav.vtvl_controller_encode(
+            t_us,
+            rng.randrange(3),
+            rng.randrange(2),
+            f(-1, 1),
+            f(-1, 1),
+            f(-1, 1),
+            f(-1, 1),
+            f(-1, 1),
+            f(-1, 1),
+            0.0,
+            f(-1, 1),
+            0,
+        )
     if name == "VTVL_STATE":
-        return mav.vtvl_state_encode(t_us, [f(-5, 5) for _ in range(3)], [f(-1, 1) for _ in range(3)],
-                                     [0.7071, f(-.1, .1), -0.7071, f(-.1, .1)],
-                                     [f(-1, 1) for _ in range(3)], f(0, .2), 3, 0, 2, 1)
+        return mav.vtvl_state_encode(
+            t_us,
+            [f(-5, 5) for _ in range(3)],
+            [f(-1, 1) for _ in range(3)],
+            [0.7071, f(-0.1, 0.1), -0.7071, f(-0.1, 0.1)],
+            [f(-1, 1) for _ in range(3)],
+            f(0, 0.2),
+            3,
+            0,
+            2,
+            1,
+        )
     if name == "VTVL_ACTUATORS":
-        return mav.vtvl_actuators_encode(t_us, f(-.3, .3), f(-.3, .3), f(0, 1), f(0, 1), f(0, 1),
-                                         1500, 1500, 1600, 1300, 1300, 0)
+        return mav.vtvl_actuators_encode(
+            t_us,
+            f(-0.3, 0.3),
+            f(-0.3, 0.3),
+            f(0, 1),
+            f(0, 1),
+            f(0, 1),
+            1500,
+            1500,
+            1600,
+            1300,
+            1300,
+            0,
+        )
     if name == "ATTITUDE_QUATERNION":
-        return mav.attitude_quaternion_encode(t_us // 1000, 1.0, f(-.1, .1), f(-.1, .1), f(-.1, .1),
-                                              f(-1, 1), f(-1, 1), f(-1, 1), [0.0] * 4)
+        return mav.attitude_quaternion_encode(
+            t_us // 1000,
+            1.0,
+            f(-0.1, 0.1),
+            f(-0.1, 0.1),
+            f(-0.1, 0.1),
+            f(-1, 1),
+            f(-1, 1),
+            f(-1, 1),
+            [0.0] * 4,
+        )
     if name == "LOCAL_POSITION_NED":
         return mav.local_position_ned_encode(t_us // 1000, *(f(-5, 5) for _ in range(6)))
     if name == "SERVO_OUTPUT_RAW":
-        return mav.servo_output_raw_encode(t_us & 0xFFFFFFFF, 0, 1500, 1500, 1600, 1300, 1300, 0, 0, 0)
+        return mav.servo_output_raw_encode(
+            t_us & 0xFFFFFFFF, 0, 1500, 1500, 1600, 1300, 1300, 0, 0, 0
+        )
     if name == "SYS_STATUS":
         return mav.sys_status_encode(0x20, 0x20, 0x20, 250, 29600, 7000, 80, 0, 0, 0, 0, 0, 0)
     if name == "BATTERY_STATUS":
@@ -166,15 +233,19 @@ def main() -> None:
     t0 = time.perf_counter()
     data = build_stream(args.messages)
     chunks = _chunks(data, args.chunk_bytes)
-    print(f"stream: {args.messages} messages, {len(data) / 1e6:.2f} MB, "
-          f"built in {time.perf_counter() - t0:.1f} s, chunks of {args.chunk_bytes} B")
+    print(
+        f"stream: {args.messages} messages, {len(data) / 1e6:.2f} MB, "
+        f"built in {time.perf_counter() - t0:.1f} s, chunks of {args.chunk_bytes} B"
+    )
 
     n_bare, dt_bare = run_bare(chunks)
     n_ours, dt_ours, stats = run_ours(chunks)
     n_mu, dt_mu = run_mavutil_serial(data, args.messages)
-    for label, n, dt in (("bare parse_buffer", n_bare, dt_bare),
-                         ("ours (framing+stats)", n_ours, dt_ours),
-                         ("mavutil serial path", n_mu, dt_mu)):
+    for label, n, dt in (
+        ("bare parse_buffer", n_bare, dt_bare),
+        ("ours (framing+stats)", n_ours, dt_ours),
+        ("mavutil serial path", n_mu, dt_mu),
+    ):
         print(f"{label:22s} {n:8d} msgs in {dt:6.2f} s = {n / dt:9.0f} msg/s")
     assert n_ours == n_bare == args.messages, (n_ours, n_bare)
     assert stats.bad_crc == stats.bad_data == 0 and sum(stats.comp_lost.values()) == 0

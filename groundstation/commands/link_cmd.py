@@ -22,8 +22,9 @@ def _fmt_ms(v: float | None) -> str:
 
 def render_table(snap: dict[str, Any]) -> str:
     """The inspector view of a :meth:`Connection.snapshot`, as plain text."""
+    state = "up" if snap["transport_up"] else "DOWN"
     lines = [
-        f"{snap['url']}  t={snap['elapsed_s']:.1f} s  transport {'up' if snap['transport_up'] else 'DOWN'}",
+        f"{snap['url']}  t={snap['elapsed_s']:.1f} s  transport {state}",
         f"{'MESSAGE':28s} {'COUNT':>9s} {'RATE_HZ':>9s}",
     ]
     for name, m in snap["messages"].items():
@@ -51,7 +52,9 @@ def render_table(snap: dict[str, Any]) -> str:
 @link_app.command("inspect")
 def inspect(
     url: str = typer.Argument(..., help="Connection string, e.g. udpin:127.0.0.1:14550"),
-    duration: float | None = typer.Option(None, "--duration", min=0.0, help="Stop after S seconds."),
+    duration: float | None = typer.Option(
+        None, "--duration", min=0.0, help="Stop after S seconds."
+    ),
     json_out: bool = typer.Option(False, "--json", help="Print one final JSON snapshot instead."),
 ) -> None:
     """Live table of message rates, sequence loss, bad data and TIMESYNC latency."""

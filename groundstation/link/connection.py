@@ -31,8 +31,8 @@ from groundstation.link.urls import LinkUrl, parse_url
 
 MSG_ID_HEARTBEAT = 0
 MSG_ID_TIMESYNC = 111
-POLL_SLICE_S = 0.02          # wall-time slice of one poll inside wait_for
-TIMESYNC_PENDING = 16        # outstanding TIMESYNC requests remembered for RTT matching
+POLL_SLICE_S = 0.02  # wall-time slice of one poll inside wait_for
+TIMESYNC_PENDING = 16  # outstanding TIMESYNC requests remembered for RTT matching
 
 FrameHook = Callable[[str, bytes, int], None]
 Unsubscribe = Callable[[], None]
@@ -133,7 +133,7 @@ class Connection:
         self._send_lock = threading.Lock()
         self._parser = FrameParser(self.mav, self.module.mavlink_map, self.stats)
         self.closed = False
-        self.events: list[LinkEvent] = []   # every event so far, newest last
+        self.events: list[LinkEvent] = []  # every event so far, newest last
         now = self.started_s = self.clock.now_s()
         self._next_heartbeat_s = now
         self._next_timesync_s = now
@@ -216,7 +216,9 @@ class Connection:
             No match in time. ``LinkClosed`` when a replayed log ends first.
         """
         deadline_s = self.clock.now_s() + timeout_s
-        wall_limit_s = max(10 * timeout_s, timeout_s + 5) if wall_timeout_s is None else wall_timeout_s
+        wall_limit_s = (
+            max(10 * timeout_s, timeout_s + 5) if wall_timeout_s is None else wall_timeout_s
+        )
         wall_deadline_s = time.monotonic() + wall_limit_s
         while True:
             left_s = deadline_s - self.clock.now_s()
@@ -329,8 +331,11 @@ class Connection:
                 self.send(self._heartbeat_factory())
             elif self.gcs_heartbeat:
                 m = self.module
-                self.send(self.mav.heartbeat_encode(
-                    m.MAV_TYPE_GCS, m.MAV_AUTOPILOT_INVALID, 0, 0, m.MAV_STATE_ACTIVE))
+                self.send(
+                    self.mav.heartbeat_encode(
+                        m.MAV_TYPE_GCS, m.MAV_AUTOPILOT_INVALID, 0, 0, m.MAV_STATE_ACTIVE
+                    )
+                )
             if self.gcs_heartbeat and now_s >= self._next_timesync_s:
                 self._next_timesync_s = now_s + period_s
                 ts1_ns = max(1, int(now_s * 1e9))

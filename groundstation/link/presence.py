@@ -70,7 +70,9 @@ class Presence:
     def up_components(self) -> list[tuple[int, int]]:
         return [k for k, c in self.components.items() if c.up]
 
-    def on_heartbeat(self, msg: object, system_id: int, component_id: int, now_s: float) -> LinkEvent | None:
+    def on_heartbeat(
+        self, msg: object, system_id: int, component_id: int, now_s: float
+    ) -> LinkEvent | None:
         """Record a HEARTBEAT; returns the "up" event when the component (re)appears."""
         key = (system_id, component_id)
         c = self.components.get(key)
@@ -91,7 +93,7 @@ class Presence:
         return event
 
     def check(self, now_s: float) -> list[LinkEvent]:
-        """"down" events for components silent for more than ``timeout_s``."""
+        """ "down" events for components silent for more than ``timeout_s``."""
         events = []
         for c in self.components.values():
             if c.up and now_s - c.last_heartbeat_s > self.timeout_s:

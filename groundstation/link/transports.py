@@ -28,7 +28,7 @@ from groundstation.link.urls import LinkUrl
 
 READ_CHUNK_BYTES = 65536
 REOPEN_INTERVAL_S = 0.5
-WRITE_WAIT_S = 0.2      # how long a full output buffer may block a write before it drops
+WRITE_WAIT_S = 0.2  # how long a full output buffer may block a write before it drops
 
 
 def _wait_readable(fd: int, timeout_s: float) -> bool:
@@ -149,7 +149,9 @@ class SerialTransport(Transport):
         try:
             self._reopen()
         except OSError as exc:
-            raise LinkUnreachable(f"cannot open serial port {url.path}: {exc.strerror or exc}") from None
+            raise LinkUnreachable(
+                f"cannot open serial port {url.path}: {exc.strerror or exc}"
+            ) from None
 
     def _reopen(self) -> None:
         import serial  # pyserial; imported here so network-only use does not need it
@@ -294,7 +296,9 @@ class UdpInTransport(Transport):
             self._sock.bind((url.host, url.port))
         except OSError as exc:
             self._sock.close()
-            raise LinkUnreachable(f"cannot listen on udp {url.host}:{url.port}: {exc.strerror}") from None
+            raise LinkUnreachable(
+                f"cannot listen on udp {url.host}:{url.port}: {exc.strerror}"
+            ) from None
         self._sock.setblocking(False)
         self.local_address = self._sock.getsockname()[:2]
         self.connected = True
@@ -330,7 +334,9 @@ class UdpOutTransport(Transport):
             self._sock.connect((url.host, url.port))
         except OSError as exc:
             self._sock.close()
-            raise LinkUnreachable(f"cannot reach udp {url.host}:{url.port}: {exc.strerror}") from None
+            raise LinkUnreachable(
+                f"cannot reach udp {url.host}:{url.port}: {exc.strerror}"
+            ) from None
         self._sock.setblocking(False)
         self.local_address = self._sock.getsockname()[:2]
         self.connected = True
@@ -391,7 +397,7 @@ class TcpClientTransport(_StreamSocket):
 
     kind = "tcp"
     CONNECT_TIMEOUT_S = 2.0
-    RECONNECT_TIMEOUT_S = 0.05   # short: a reconnect attempt runs inside poll()
+    RECONNECT_TIMEOUT_S = 0.05  # short: a reconnect attempt runs inside poll()
 
     def __init__(self, url: LinkUrl) -> None:
         super().__init__(url)
@@ -432,7 +438,9 @@ class TcpServerTransport(_StreamSocket):
             self._listener.listen(1)
         except OSError as exc:
             self._listener.close()
-            raise LinkUnreachable(f"cannot listen on tcp {url.host}:{url.port}: {exc.strerror}") from None
+            raise LinkUnreachable(
+                f"cannot listen on tcp {url.host}:{url.port}: {exc.strerror}"
+            ) from None
         self._listener.setblocking(False)
         self.local_address = self._listener.getsockname()[:2]
 

@@ -16,7 +16,9 @@ from groundstation.commands.main import app
 runner = CliRunner()
 
 
-@pytest.mark.parametrize("url", ["bogus:1", "udpin:1.2.3.4:x", "tcp:127.0.0.1:1", "file:/nope/x.tlog"])
+@pytest.mark.parametrize(
+    "url", ["bogus:1", "udpin:1.2.3.4:x", "tcp:127.0.0.1:1", "file:/nope/x.tlog"]
+)
 def test_bad_url_or_unreachable_port_is_one_line_exit_2(url):
     r = runner.invoke(app, ["link", "inspect", url, "--duration", "0.2"])
     assert r.exit_code == 2
@@ -38,9 +40,15 @@ class Sender(threading.Thread):
         t0 = time.monotonic()
         k = 0
         while time.monotonic() - t0 < self.seconds:
-            mav.send(mav.vtvl_state_encode(k, [0.0] * 3, [0.0] * 3, [1.0, 0, 0, 0], [0.0] * 3, 0.0, 0, 0, 1, 0))
+            mav.send(
+                mav.vtvl_state_encode(
+                    k, [0.0] * 3, [0.0] * 3, [1.0, 0, 0, 0], [0.0] * 3, 0.0, 0, 0, 1, 0
+                )
+            )
             if k % 10 == 0:
-                mav.send(mav.heartbeat_encode(mod.MAV_TYPE_ROCKET, mod.MAV_AUTOPILOT_GENERIC, 0, 0, 4))
+                mav.send(
+                    mav.heartbeat_encode(mod.MAV_TYPE_ROCKET, mod.MAV_AUTOPILOT_GENERIC, 0, 0, 4)
+                )
             while mav.file.frames:
                 sock.sendto(mav.file.frames.pop(0), ("127.0.0.1", self.port))
             k += 1

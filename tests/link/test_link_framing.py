@@ -52,12 +52,19 @@ def test_any_chunking_gives_the_same_messages(cuts):
 
 
 @settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(st.lists(st.tuples(st.integers(0, len(FRAMES)), st.binary(min_size=1, max_size=300)),
-                min_size=1, max_size=6),
-       st.lists(st.integers(0, 4000), max_size=10))
+@given(
+    st.lists(
+        st.tuples(st.integers(0, len(FRAMES)), st.binary(min_size=1, max_size=300)),
+        min_size=1,
+        max_size=6,
+    ),
+    st.lists(st.integers(0, 4000), max_size=10),
+)
 def test_noise_between_frames_is_counted_and_every_frame_recovered(noises, cuts):
     where = dict(noises)
-    data = b"".join(where.get(k, b"") + fr for k, fr in enumerate(FRAMES)) + where.get(len(FRAMES), b"")
+    data = b"".join(where.get(k, b"") + fr for k, fr in enumerate(FRAMES)) + where.get(
+        len(FRAMES), b""
+    )
     p = new_parser()
     got = feed_chunks(p, data, cuts)
     assert got == EXPECTED
@@ -80,16 +87,17 @@ def test_bit_flips_lose_only_the_damaged_frames(bits):
     p = new_parser()
     got = [payload_key(m) for m in p.feed(bytes(data))]
     untouched = [EXPECTED[k] for k in range(len(FRAMES)) if k not in damaged]
-    assert is_subsequence(untouched, got)        # every undamaged frame is recovered
-    assert is_subsequence(got, EXPECTED)         # nothing fabricated
-    assert len(got) == len(untouched)            # damaged frames are not delivered
+    assert is_subsequence(untouched, got)  # every undamaged frame is recovered
+    assert is_subsequence(got, EXPECTED)  # nothing fabricated
+    assert len(got) == len(untouched)  # damaged frames are not delivered
     s = p.stats
     assert s.bad_crc + s.bad_data + s.unknown_id >= 1
 
 
 @settings(max_examples=60, deadline=None)
-@given(st.lists(st.tuples(st.integers(0, len(STREAM) - 1), st.integers(1, 30)), min_size=1,
-                max_size=5))
+@given(
+    st.lists(st.tuples(st.integers(0, len(STREAM) - 1), st.integers(1, 30)), min_size=1, max_size=5)
+)
 def test_dropped_bytes_lose_only_the_cut_frames(drops):
     keep = bytearray()
     dropped = set()
@@ -128,14 +136,18 @@ def test_bad_length_byte_recovers_frames_pymavlink_swallows(bad_len):
 
     bare = mod.MAVLink(None)
     bare.robust_parsing = True
-    bare_got = [payload_key(m) for m in (bare.parse_buffer(data) or []) if m.get_type() != "BAD_DATA"]
+    bare_got = [
+        payload_key(m) for m in (bare.parse_buffer(data) or []) if m.get_type() != "BAD_DATA"
+    ]
     if bad_len > len(frames[k]):  # pymavlink trusts the length and swallows the next frames
         assert len(bare_got) < len(expected)
 
 
 def _unknown_frame(msg_id: int, payload: bytes, seq: int = 0) -> bytes:
     """A well-formed MAVLink 2 frame of an ID the dialect lacks (CRC with extra 0)."""
-    hdr = bytes([0xFD, len(payload), 0, 0, seq, 1, 1, msg_id & 0xFF, (msg_id >> 8) & 0xFF, msg_id >> 16])
+    hdr = bytes(
+        [0xFD, len(payload), 0, 0, seq, 1, 1, msg_id & 0xFF, (msg_id >> 8) & 0xFF, msg_id >> 16]
+    )
     crc = mod.x25crc(hdr[1:] + payload)
     crc.accumulate(bytes([0]))
     return hdr + payload + crc.crc.to_bytes(2, "little")
@@ -165,7 +177,7 @@ def test_sequence_gaps_count_loss_per_component():
     a = sample_frames(30, seed=1, system_id=1, component_id=1)
     b = sample_frames(30, seed=2, system_id=1, component_id=2)
     kept_a = [fr for i, fr in enumerate(a) if i not in (4, 5, 6, 20)]
-    data = b"".join(x for pair in zip(kept_a, b) for x in pair)
+    data = b"".join(x for pair in zip(kept_a, b, strict=False) for x in pair)
     p = new_parser()
     p.feed(data)
     assert p.stats.comp_lost[(1, 1)] == 4

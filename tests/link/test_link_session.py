@@ -28,9 +28,12 @@ def test_sim_clock_rules():
 
 def test_presence_on_a_sim_clock_at_20x_real_time():
     clock = SimClock()
-    veh = Connection("udpin:127.0.0.1:0", system_id=1, component_id=1, gcs_heartbeat=False,
-                     clock=clock)
-    veh.set_heartbeat(lambda: veh.mav.heartbeat_encode(mod.MAV_TYPE_ROCKET, mod.MAV_AUTOPILOT_GENERIC, 0, 0, 4))
+    veh = Connection(
+        "udpin:127.0.0.1:0", system_id=1, component_id=1, gcs_heartbeat=False, clock=clock
+    )
+    veh.set_heartbeat(
+        lambda: veh.mav.heartbeat_encode(mod.MAV_TYPE_ROCKET, mod.MAV_AUTOPILOT_GENERIC, 0, 0, 4)
+    )
     host, port = veh.local_address
     gcs = Connection(f"udpout:{host}:{port}", clock=clock, link_timeout_s=2.0)
     try:
@@ -42,13 +45,13 @@ def test_presence_on_a_sim_clock_at_20x_real_time():
             gcs.poll(0.001)
         assert time.monotonic() - wall_t0 < 40.0 / 2  # the link really ran faster than real time
         assert gcs.presence.is_up(1, 1)
-        assert [e.kind for e in gcs.events] == ["up"]          # never seen as lost
-        assert 35 <= gcs.presence[(1, 1)].heartbeats <= 42     # 1 Hz in simulated time
+        assert [e.kind for e in gcs.events] == ["up"]  # never seen as lost
+        assert 35 <= gcs.presence[(1, 1)].heartbeats <= 42  # 1 Hz in simulated time
         assert 35 <= veh.presence[(255, 190)].heartbeats <= 42
         assert gcs.stats.rtt_count > 30
 
         veh.set_heartbeat(None)
-        veh.heartbeat_hz = 0.0   # the vehicle falls silent
+        veh.heartbeat_hz = 0.0  # the vehicle falls silent
         last_s = gcs.presence[(1, 1)].last_heartbeat_s
         for _ in range(80):
             clock.advance(step_s)

@@ -66,11 +66,11 @@ def test_signed_accepted_unsigned_rejected_allowlist_passes(gcs_and_sender):
     good = signed_encoder(KEY)
     plain = signed_encoder(None)
     send(frame(good, tof(good, 1)))
-    send(frame(plain, tof(plain, 2)))           # unsigned: rejected
+    send(frame(plain, tof(plain, 2)))  # unsigned: rejected
     send(frame(plain, plain.heartbeat_encode(mod.MAV_TYPE_ROCKET, 0, 0, 0, 4)))  # allowlisted
-    send(frame(plain, plain.radio_status_encode(1, 2, 3, 4, 5, 6, 7)))            # allowlisted
+    send(frame(plain, plain.radio_status_encode(1, 2, 3, 4, 5, 6, 7)))  # allowlisted
     bad = signed_encoder(WRONG)
-    send(frame(bad, tof(bad, 3)))               # wrong key: rejected
+    send(frame(bad, tof(bad, 3)))  # wrong key: rejected
     assert pump([gcs], lambda: gcs.stats.signing_rejected >= 2 and gcs.presence.is_up(1, 1))
     pump([gcs], lambda: False, timeout_s=0.1)
     assert delivered_tof(gcs) == [1]
@@ -103,7 +103,12 @@ def test_far_future_forged_timestamp_does_not_lock_out_genuine_traffic(gcs_and_s
         g = signed_encoder(KEY)
         f = signed_encoder(WRONG, timestamp=g.signing.timestamp + 10**13)
         out = []
-        for buf in (frame(g, tof(g, 1)), frame(f, tof(f, 666)), frame(g, tof(g, 2)), frame(g, tof(g, 3))):
+        for buf in (
+            frame(g, tof(g, 1)),
+            frame(f, tof(f, 666)),
+            frame(g, tof(g, 2)),
+            frame(g, tof(g, 3)),
+        ):
             try:
                 out.append(rx.decode(bytearray(buf)).time_usec)
             except mod.MAVError:
@@ -122,7 +127,7 @@ def test_replayed_old_signed_frame_is_rejected(gcs_and_sender):
     send(first)
     send(frame(good, tof(good, 2)))
     assert pump([gcs], lambda: len(delivered_tof(gcs)) == 2)
-    send(first)                                 # a replay of an old genuine frame
+    send(first)  # a replay of an old genuine frame
     assert pump([gcs], lambda: gcs.stats.signing_rejected == 1)
     assert delivered_tof(gcs) == [1, 2]
 

@@ -13,8 +13,15 @@ from groundstation.link.errors import LinkClosed, LinkTimeout, LinkUnreachable
 
 def vehicle(url: str, **kw) -> Connection:
     c = Connection(url, system_id=1, component_id=1, gcs_heartbeat=False, **kw)
-    c.set_heartbeat(lambda: c.mav.heartbeat_encode(
-        mod.MAV_TYPE_ROCKET, mod.MAV_AUTOPILOT_GENERIC, mod.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 2, 4))
+    c.set_heartbeat(
+        lambda: c.mav.heartbeat_encode(
+            mod.MAV_TYPE_ROCKET,
+            mod.MAV_AUTOPILOT_GENERIC,
+            mod.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+            2,
+            4,
+        )
+    )
     return c
 
 
@@ -29,7 +36,10 @@ def test_udp_heartbeats_presence_rtt_and_replies_to_learned_peer():
         assert veh.presence.is_up(255, 190)
         assert veh.presence[(255, 190)].mav_type == mod.MAV_TYPE_GCS
         assert gcs.presence[(1, 1)].custom_mode == 2
-        assert gcs.events[0].kind == "up" and (gcs.events[0].system_id, gcs.events[0].component_id) == (1, 1)
+        assert gcs.events[0].kind == "up" and (
+            gcs.events[0].system_id,
+            gcs.events[0].component_id,
+        ) == (1, 1)
         rtt = gcs.stats.rtt_last_ms
         assert rtt is not None and 0 < rtt < 1000
         # the vehicle replies to the peer it learned: a message it sends reaches the GCS
@@ -58,11 +68,19 @@ def test_tcp_server_accepts_a_new_client_after_disconnect():
         assert veh.transport.connected
         gcs.close()
         assert pump([veh], lambda: not veh.transport.connected)
-        assert any(e.kind == "down" and e.reason == "transport" and e.system_id == 255 for e in veh.events)
+        assert any(
+            e.kind == "down" and e.reason == "transport" and e.system_id == 255 for e in veh.events
+        )
         gcs2 = Connection(f"tcp:{host}:{port}", system_id=254)
         try:
-            assert pump([veh, gcs2], lambda: veh.presence.is_up(254, 190) and gcs2.presence.is_up(1, 1))
-            assert [e.kind for e in veh.events if (e.system_id, e.component_id) == (0, 0)] == ["up", "down", "up"]
+            assert pump(
+                [veh, gcs2], lambda: veh.presence.is_up(254, 190) and gcs2.presence.is_up(1, 1)
+            )
+            assert [e.kind for e in veh.events if (e.system_id, e.component_id) == (0, 0)] == [
+                "up",
+                "down",
+                "up",
+            ]
         finally:
             gcs2.close()
     finally:
@@ -100,6 +118,7 @@ def test_serial_pty_unplug_and_return(tmp_path):
     gcs = Connection(f"serial:{link}:115200", link_timeout_s=5.0)
     veh = encoder()
     try:
+
         def send_heartbeat(fd):
             veh.send(veh.heartbeat_encode(mod.MAV_TYPE_ROCKET, mod.MAV_AUTOPILOT_GENERIC, 0, 0, 4))
             os.write(fd, veh.file.frames[-1])
@@ -110,13 +129,13 @@ def test_serial_pty_unplug_and_return(tmp_path):
         assert pump([gcs], lambda: gcs.stats.tx_counts.get(0, 0) >= 1)
         assert os.read(master, 4096)[:1] == b"\xfd"
 
-        os.close(master)              # unplug: the device vanishes
+        os.close(master)  # unplug: the device vanishes
         os.close(slave)
         link.unlink()
         assert pump([gcs], lambda: not gcs.transport.connected)
         kinds = [(e.kind, e.system_id, e.reason) for e in gcs.events]
         assert ("down", 0, "transport") in kinds and ("down", 1, "transport") in kinds
-        for _ in range(3):            # polling while unplugged neither raises nor blocks long
+        for _ in range(3):  # polling while unplugged neither raises nor blocks long
             assert gcs.poll(0.01) == []
 
         master, slave = make_pty(link)  # plugged back in (a new tty behind the same path)
@@ -140,15 +159,17 @@ def test_pty_url_is_a_device_for_another_process_and_returns(tmp_path):
     gcs = Connection(f"serial:{link}:115200", link_timeout_s=5.0)
     try:
         assert pump([veh, gcs], lambda: gcs.presence.is_up(1, 1) and veh.presence.is_up(255, 190))
-        veh.close()                   # the simulated vehicle exits: link removed, device gone
+        veh.close()  # the simulated vehicle exits: link removed, device gone
         assert not link.exists()
         assert pump([gcs], lambda: not gcs.transport.connected)
         veh = vehicle(f"pty:{link}")  # it starts again at the same path
         assert pump([veh, gcs], lambda: gcs.presence.is_up(1, 1), timeout_s=3.0)
         frames = sample_frames(50, seed=4)
-        for fr in frames:             # bulk traffic through the pty
+        for fr in frames:  # bulk traffic through the pty
             veh.transport.write(fr)
-        assert pump([veh, gcs], lambda: gcs.stats.rx_counts.get(mod.MAVLINK_MSG_ID_HIGHRES_IMU, 0) > 0)
+        assert pump(
+            [veh, gcs], lambda: gcs.stats.rx_counts.get(mod.MAVLINK_MSG_ID_HIGHRES_IMU, 0) > 0
+        )
     finally:
         gcs.close()
         veh.close()

@@ -32,10 +32,25 @@ def test_valid_urls(text, expected):
 
 @pytest.mark.parametrize(
     "text",
-    ["", "   ", "udp:1.2.3.4:5", "udpin:14550", "udpin:1.2.3.4:notaport", "tcp:host:70000",
-     "tcp:host:0", "udpout:a:b:c", "serial:", "serial:/dev/ttyACM0:12345",
-     "serial:/dev/ttyACM0:fast", "file:log.bin", "file:", "pty:", "/dev/ttyACM0",
-     "tcp:[::1:5760", "tcp:bad host:1"],
+    [
+        "",
+        "   ",
+        "udp:1.2.3.4:5",
+        "udpin:14550",
+        "udpin:1.2.3.4:notaport",
+        "tcp:host:70000",
+        "tcp:host:0",
+        "udpout:a:b:c",
+        "serial:",
+        "serial:/dev/ttyACM0:12345",
+        "serial:/dev/ttyACM0:fast",
+        "file:log.bin",
+        "file:",
+        "pty:",
+        "/dev/ttyACM0",
+        "tcp:[::1:5760",
+        "tcp:bad host:1",
+    ],
 )
 def test_malformed_urls_raise_one_line(text):
     with pytest.raises(LinkUrlError) as info:
