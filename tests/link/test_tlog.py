@@ -269,3 +269,32 @@ def test_bulk_index_agrees_with_the_reader(tmp_path):
     tof = idx.decode(idx.msg_id == mavmod.MAVLINK_MSG_ID_VTVL_TOF)
     assert len(tof) == sum(1 for r in recs if r.msg.get_type() == "VTVL_TOF") == 100
     assert all(m.get_type() == "VTVL_TOF" for m in tof)
+
+
+def test_connection_frame_hook_logs_both_directions(tmp_path):
+    from groundstation.link.connection import Connection
+
+    path = tmp_path / "live_link.tlog"
+    vehicle = Connection("udpin:127.0.0.1:0", system_id=1, component_id=1,
+                         gcs_heartbeat=False, heartbeat_hz=0)
+    gcs = Connection(f"udpout:127.0.0.1:{vehicle.local_address[1]}", heartbeat_hz=0)
+    try:
+        with tlog.TlogWriter(path) as w:
+            unhook = gcs.add_frame_hook(w.hook)
+            before_us = time.time_ns() // 1000
+            gcs.send(gcs.mav.command_long_encode(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0))
+            gcs.send(gcs.mav.setup_signing_encode(1, 1, bytes(32), 1))  # never logged
+            got = []
+            deadline = time.monotonic() + 2.0
+            while not got and time.monotonic() < deadline:
+                got = [m for m in vehicle.poll(0.02) if m.get_type() == "COMMAND_LONG"]
+            vehicle.send(vehicle.mav.vtvl_tof_encode(5, 0.7, 1))
+            gcs.wait_for(lambda m: m.get_type() == "VTVL_TOF", 2.0)
+            unhook()
+    finally:
+        gcs.close()
+        vehicle.close()
+    recs, reader, _ = _records(path)
+    assert [r.msg.get_type() for r in recs] == ["COMMAND_LONG", "VTVL_TOF"]
+    assert recs[0].msg.get_srcSystem() == 255 and recs[1].msg.get_srcSystem() == 1
+    assert all(abs(r.time_us - before_us) < 5_000_000 for r in recs)
