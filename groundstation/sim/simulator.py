@@ -6,11 +6,10 @@ samples (:meth:`Simulator.sensors_due`). No MAVLink here; the SIL/HIL adapters w
 
 One physics step (``dt_s``, 1 kHz default), in this order:
 
-1. faults switch on their schedule edges (:mod:`faults`);
-2. at each 50 Hz PWM frame all five pulses are latched (``pwm_frame``): the ESCs act on
+1. at each 50 Hz PWM frame all five pulses are latched (``pwm_frame``): the ESCs act on
    them at once, the servos after their latency (:mod:`actuators`);
-3. servos slew, the four-bar gives the gimbal angles; the EDFs spool with battery sag;
-4. forces and torques, held over the step (VEHICLE.md "Frames and state"):
+2. servos slew, the four-bar gives the gimbal angles; the EDFs spool with battery sag;
+3. forces and torques, held over the step (VEHICLE.md "Frames and state"):
    gravity; main thrust ``T d`` along the gimbal's unit direction
    (``gnc_mirror.gimbal.thrust_direction_body``) and its torque ``r_T x T d``,
    ``r_T = (-l, 0, 0)``; roll-fan torque ``+spin arm (T_l + T_r)`` about x_B; the main
@@ -19,9 +18,11 @@ One physics step (``dt_s``, 1 kHz default), in this order:
    ``-(dh/dt|_B + omega x h)`` with ``h = spin I_r w d`` (the gimbal-motion part of
    ``dh/dt``; its spin-up part is the reaction term above); drag and wind (:mod:`aero`);
    leg contact (:mod:`ground`);
-5. the rigid body advances (:func:`rigid_body.step`);
-6. sensors due at the new time sample the truth (:mod:`sensors`); the battery integrates
-   its load at 100 Hz (:mod:`battery`).
+4. the rigid body advances (:func:`rigid_body.step`);
+5. time advances; faults switch on their schedule edges (:mod:`faults`), so a fault
+   window [start, end) covers exactly the samples stamped in it; sensors due at the new
+   time sample the truth (:mod:`sensors`); the battery integrates its load at 100 Hz
+   (:mod:`battery`).
 
 Randomness: one ``numpy.random.SeedSequence(seed)`` spawns an independent stream per
 sensor and for the wind, so a seed fixes the whole run and switching one model off does
@@ -36,10 +37,14 @@ from dataclasses import dataclass, field, fields, replace
 import numpy as np
 
 from groundstation.gnc_mirror.quat import Q_UP, Quat, Vec3, from_display_angles, rotate
-from groundstation.gnc_mirror.types import ActuatorPwm, GnssSample, ImuSample, PowerSample, \
-    TofSample
-from groundstation.vehicle import DEFAULT_VEHICLE, G_M_S2, VehicleDescription, \
-    throttle_for_thrust
+from groundstation.gnc_mirror.types import (
+    ActuatorPwm,
+    GnssSample,
+    ImuSample,
+    PowerSample,
+    TofSample,
+)
+from groundstation.vehicle import DEFAULT_VEHICLE, G_M_S2, VehicleDescription, throttle_for_thrust
 
 from . import rigid_body
 from .actuators import RPM_TO_RAD_S, Edf, GimbalLinkage, Servo
@@ -112,9 +117,10 @@ class InitialState:
 
     @classmethod
     def on_pad(cls, vehicle: VehicleDescription = DEFAULT_VEHICLE, yaw_rad: float = 0.0,
-               ground: GroundConfig = GroundConfig(), battery_soc: float = 1.0
+               ground: GroundConfig | None = None, battery_soc: float = 1.0
                ) -> InitialState:
         """Standing on its legs, upright, at rest (static leg compression included)."""
+        ground = ground if ground is not None else GroundConfig()
         sink = vehicle.weight_n / (4.0 * ground.stiffness_n_m)
         return cls(pos_enu_m=(0.0, 0.0, vehicle.standing_cg_height_m - sink),
                    q=from_display_angles(0.0, 0.0, yaw_rad), battery_soc=battery_soc)
@@ -392,9 +398,6 @@ class Simulator:
         e = self.effects
         t_us = self.t_us
         dt = self.dt_s
-        if t_us >= self.faults.next_edge_us:
-            self.faults.update(t_us)
-            self._apply_fault_flags()
         if t_us >= self.next_frame_us:
             self.next_frame_us += self.frame_us
             if e.pwm_frame:
@@ -519,6 +522,9 @@ class Simulator:
         # --- time, battery, sensors
         t_us += self.dt_us
         self.t_us = t_us
+        if t_us >= self.faults.next_edge_us:   # the state at t_us: sensors and next step
+            self.faults.update(t_us)
+            self._apply_fault_flags()
         self._energy_j += main.power_w * dt
         if t_us >= self._next_batt_us:
             self._next_batt_us += self._batt_period_us
