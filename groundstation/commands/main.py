@@ -32,6 +32,12 @@ app.add_typer(sizing_app, name="sizing")
 from groundstation.commands.log_cmd import log_app  # noqa: E402
 
 app.add_typer(log_app, name="log")
+from groundstation.commands.linkage_cmd import linkage_app  # noqa: E402
+
+app.add_typer(linkage_app, name="linkage")
+from groundstation.commands.params_cmd import params_app  # noqa: E402
+
+app.add_typer(params_app, name="params")
 
 
 def main() -> None:  # pragma: no cover - console entry

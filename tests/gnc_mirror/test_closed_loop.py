@@ -46,8 +46,9 @@ class AttitudePlant:
 
     def step(self, pwm, dt=DT):
         lim = math.radians(V.tvc_limit_deg)
-        g_p = max(-lim, min(lim, gimbal_from_servo_rad((pwm.tvc_pitch_us - 1500) / self.us_per_rad)))
-        g_y = max(-lim, min(lim, gimbal_from_servo_rad((pwm.tvc_yaw_us - 1500) / self.us_per_rad)))
+        k = 1.0 / self.us_per_rad
+        g_p = max(-lim, min(lim, gimbal_from_servo_rad((pwm.tvc_pitch_us - 1500) * k)))
+        g_y = max(-lim, min(lim, gimbal_from_servo_rad((pwm.tvc_yaw_us - 1500) * k)))
         thrust = self.main_frac * V.main_thrust_max_n
         _, ty, tz = thrust_torque_body(thrust, g_p, g_y, V.gimbal_below_cg_m)
         a = dt / (dt + V.roll_spool_tau_s)
@@ -110,7 +111,7 @@ def test_antipodal_initial_attitudes_fly_identically():
     q0 = Q.from_display_angles(0.5, -0.4, 0.3)
     _, a = run_attitude(q0, Q.Q_UP, p, 1.0)
     _, b = run_attitude(tuple(-c for c in q0), Q.Q_UP, p, 1.0)
-    assert max(abs(x - y) for x, y in zip(a, b)) < 1e-9
+    assert max(abs(x - y) for x, y in zip(a, b, strict=False)) < 1e-9
 
 
 def _step_overshoot(p: ParamTable, seconds=6.0):

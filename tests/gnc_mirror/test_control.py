@@ -59,7 +59,7 @@ def test_antipodal_quaternions_give_the_same_error(q, q_sp):
     # magnitude bounded and the tilt part equals the angle between the two x_B axes
     xb = Q.rotate(q, (1, 0, 0))
     xs = Q.rotate(q_sp, (1, 0, 0))
-    ang = math.acos(max(-1.0, min(1.0, sum(a * b for a, b in zip(xb, xs)))))
+    ang = math.acos(max(-1.0, min(1.0, sum(a * b for a, b in zip(xb, xs, strict=False)))))
     assert math.hypot(e[1], e[2]) == pytest.approx(ang, abs=1e-6)
 
 
