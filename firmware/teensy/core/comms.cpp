@@ -242,8 +242,8 @@ void Comms::handle_setpoint_message(const mavlink_message_t& msg) {
 void Comms::flush_statustext() {
     StatusTextQueue::Entry e;
     while (statustext_.pop(e)) {
-        char text[50] = {0};  // 50 chars on the wire, NUL-terminated only if shorter
-        std::memcpy(text, e.text, strnlen(e.text, sizeof(text)));
+        char text[51];  // the packer copies 50 chars: zero-padded, NUL only if shorter
+        copy_text(text, sizeof(text), e.text);
         mavlink_message_t msg;
         mavlink_msg_statustext_pack_chan(cfg_.system_id, cfg_.component_id, cfg_.channel,
                                          &msg, e.severity, text, 0, 0);

@@ -1,0 +1,105 @@
+// vtvl Teensy 4.1 flight firmware: the thin hardware layer around the portable core.
+// Loop order as dRehmFlight's, with structs instead of globals: read IMU -> flight
+// software step (AHRS, setpoints, control, mix, failsafes: inside the core) -> write
+// outputs; MAVLink, GNSS, ToF and RC are serviced between steps.
+//
+// NOTE: until the GNC core is ported from groundstation/gnc_mirror/, the flight software
+// is DisarmedFlightSoftware: outputs stay at their safe values (EDFs 1000 us, TVC
+// 1500 us) and arming is refused with a STATUSTEXT.
+#include <Arduino.h>
+
+#include "comms.h"
+#include "disarmed_flight_software.h"
+#include "eeprom_storage.h"
+#include "mpu9250.h"
+#include "nmea.h"
+#include "pins.h"
+#include "pwm_out.h"
+#include "sbus.h"
+#include "teensy_spi.h"
+#include "tof.h"
+#include "usb_serial_io.h"
+
+namespace {
+
+constexpr uint32_t kFastLoopUs = 2000;  // 500 Hz (VEHICLE.md); the IMU samples at 1 kHz
+
+UsbSerialIO usb_io;
+EepromStorage storage;
+vtvl::DisarmedFlightSoftware fsw;
+vtvl::Comms comms(usb_io, fsw, storage);
+TeensySpi imu_spi(vtvl_pins::kImuCs);
+vtvl::Mpu9250 imu(imu_spi);
+bool imu_ok = false;
+PwmOut pwm_out;
+Tof tof;
+vtvl::NmeaParser nmea;
+vtvl::SbusDecoder sbus;
+
+uint64_t last_fast_us = 0;
+uint32_t last_micros = 0;
+uint64_t micros_high = 0;
+
+// micros() wraps every 71.6 minutes; the core's clock is 64-bit and never wraps.
+uint64_t now_us() {
+    const uint32_t m = micros();
+    if (m < last_micros) micros_high += (1ull << 32);
+    last_micros = m;
+    return micros_high | m;
+}
+
+void service_gnss(uint64_t now) {
+    while (Serial1.available() > 0) {
+        const vtvl::NmeaParser::Result r = nmea.feed(static_cast<char>(Serial1.read()));
+        if (r == vtvl::NmeaParser::Result::gga || r == vtvl::NmeaParser::Result::rmc) {
+            fsw.on_gnss(nmea.sample(now));  // stamped on arrival: the RTC is the clock
+        }
+    }
+}
+
+void service_sbus() {
+    while (Serial2.available() > 0) {
+        // Decoded and counted; pilot setpoints from RC are wired in with the GNC port.
+        sbus.feed(static_cast<uint8_t>(Serial2.read()));
+    }
+}
+
+}  // namespace
+
+void setup() {
+    pwm_out.begin();  // safe outputs before anything else can fail
+    Serial.begin(115200);  // USB: the baud rate is ignored, always full speed
+    Serial1.begin(9600);   // BK-252Q GNSS
+    Serial2.begin(100000, SERIAL_8E2_RXINV_TXINV);  // SBUS: inverted 8E2
+    comms.begin(now_us());
+    imu_spi.begin();
+    imu_ok = imu.begin() == vtvl::Mpu9250::Status::ok;
+    if (!imu_ok) comms.statustext(MAV_SEVERITY_CRITICAL, "IMU: MPU-9250 not found (WHO_AM_I)");
+    if (!tof.begin()) comms.statustext(MAV_SEVERITY_ERROR, "ToF: VL53L0X init failed");
+    last_fast_us = now_us();
+}
+
+void loop() {
+    const uint64_t now = now_us();
+    vtvl::ActuatorPwm out;
+    bool have_out = false;
+    if (now - last_fast_us >= kFastLoopUs) {
+        last_fast_us += kFastLoopUs;
+        if (now - last_fast_us > 10 * kFastLoopUs) last_fast_us = now;  // no catch-up burst
+        vtvl::ImuSample s;
+        if (imu_ok && imu.read(now, s)) {
+            out = fsw.fast_step(s);
+            comms.on_fast_step(s);
+            have_out = true;
+        }
+    }
+    // Every pass, sample or not: a dead IMU trips the stale failsafe here (defect 3).
+    const vtvl::ActuatorPwm serviced = fsw.service(now);
+    pwm_out.write(have_out ? out : serviced);
+
+    vtvl::TofSample range;
+    if (tof.poll(now, range)) fsw.on_tof(range);
+    service_gnss(now);
+    service_sbus();
+    comms.poll(now);
+}

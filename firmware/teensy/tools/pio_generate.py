@@ -1,0 +1,20 @@
+"""PlatformIO pre-build step: generate the MAVLink C headers and vtvl_params.h.
+
+Runs inside PlatformIO's SCons (``Import("env")``); calls the same two generators as
+the host CMake build, with the Python given by $VTVL_PYTHON or the repository's .venv.
+"""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+Import("env")  # noqa: F821  (provided by PlatformIO)
+
+FW_DIR = Path(env.subst("$PROJECT_DIR")).resolve()  # noqa: F821
+REPO_ROOT = FW_DIR.parents[1]
+venv_python = REPO_ROOT / ".venv" / "bin" / "python"
+python = os.environ.get("VTVL_PYTHON") or (str(venv_python) if venv_python.exists() else sys.executable)
+for script in ("gen_mavlink.py", "gen_params.py"):
+    subprocess.run([python, str(FW_DIR / "tools" / script), "--out", str(FW_DIR / "generated")],
+                   check=True, cwd=REPO_ROOT)
