@@ -43,16 +43,21 @@ class Edf:
     power_max_w : electrical power at full thrust, W (0: not modelled).
     efficiency : shaft power / electrical power.
     rotor_inertia_kg_m2 : rotor inertia about its axis, kg m^2.
+    thrust_curve : apply the curve (the ``thrust_curve`` effect); False: ``f = u``.
+
+    The throttle-dependent part (``sqrt(f(u) * factor)``) is computed when the pulse or the
+    fault factor changes, so :meth:`step` is a handful of multiplications.
     """
 
     __slots__ = ("thrust_max_n", "omega_max_rad_s", "curve_k", "alpha", "power_max_w",
                  "efficiency", "rotor_inertia_kg_m2", "shaft_torque_max_nm", "throttle",
                  "omega_rad_s", "omega_dot_rad_s2", "thrust_n", "shaft_torque_nm",
-                 "power_w", "dt_s", "spool_tau_s")
+                 "power_w", "dt_s", "spool_tau_s", "thrust_curve", "factor", "sqrt_f")
 
     def __init__(self, thrust_max_n: float, omega_max_rad_s: float, spool_tau_s: float,
                  curve_k: float, dt_s: float, power_max_w: float = 0.0,
-                 efficiency: float = 0.8, rotor_inertia_kg_m2: float = 0.0) -> None:
+                 efficiency: float = 0.8, rotor_inertia_kg_m2: float = 0.0,
+                 thrust_curve: bool = True) -> None:
         self.thrust_max_n = thrust_max_n
         self.omega_max_rad_s = omega_max_rad_s
         self.curve_k = curve_k
@@ -63,53 +68,64 @@ class Edf:
         self.efficiency = efficiency
         self.rotor_inertia_kg_m2 = rotor_inertia_kg_m2
         self.shaft_torque_max_nm = efficiency * power_max_w / omega_max_rad_s
+        self.thrust_curve = thrust_curve
+        self.factor = 1.0
         self.throttle = 0.0
+        self.sqrt_f = 0.0
         self.omega_rad_s = 0.0
         self.omega_dot_rad_s2 = 0.0
         self.thrust_n = 0.0
         self.shaft_torque_nm = 0.0
         self.power_w = 0.0
 
+    def _update_target(self) -> None:
+        u, k = self.throttle, self.curve_k
+        f = (1.0 - k) * u + k * u * u if self.thrust_curve else u
+        self.sqrt_f = math.sqrt(f * self.factor)
+
     def set_pulse_us(self, pulse_us: float, min_us: float = 1000.0,
                      max_us: float = 2000.0) -> None:
         """ESC input: the latched pulse width (us) -> throttle 0..1."""
         u = (pulse_us - min_us) / (max_us - min_us)
-        self.throttle = 0.0 if u < 0.0 else (1.0 if u > 1.0 else u)
+        u = 0.0 if u < 0.0 else (1.0 if u > 1.0 else u)
+        if u != self.throttle:
+            self.throttle = u
+            self._update_target()
 
-    def steady_omega_rad_s(self, voltage_ratio: float = 1.0, thrust_curve: bool = True,
-                           factor: float = 1.0) -> float:
+    def set_factor(self, factor: float) -> None:
+        """Thrust scale (``thrust_loss`` fault); rotor speed scales by its square root."""
+        if factor != self.factor:
+            self.factor = factor
+            self._update_target()
+
+    def steady_omega_rad_s(self, voltage_ratio: float = 1.0) -> float:
         """Rotor speed the ESC drives towards at the current throttle, rad/s."""
-        u = self.throttle
-        k = self.curve_k
-        f = (1.0 - k) * u + k * u * u if thrust_curve else u
-        return self.omega_max_rad_s * math.sqrt(f * factor) * voltage_ratio
+        return self.omega_max_rad_s * self.sqrt_f * voltage_ratio
 
-    def step(self, voltage_ratio: float, spool_lag: bool, thrust_curve: bool,
-             factor: float = 1.0) -> float:
-        """Advance one step; returns thrust (N). ``factor`` scales thrust (fault)."""
-        u = self.throttle
-        k = self.curve_k
-        f = (1.0 - k) * u + k * u * u if thrust_curve else u
-        w_ss = self.omega_max_rad_s * math.sqrt(f * factor) * voltage_ratio
+    def step(self, voltage_ratio: float, spool_lag: bool) -> float:
+        """Advance one step; returns thrust (N)."""
+        w_ss = self.omega_max_rad_s * self.sqrt_f * voltage_ratio
         w0 = self.omega_rad_s
-        w1 = w0 + (w_ss - w0) * self.alpha if spool_lag else w_ss
+        if spool_lag:
+            w1 = w0 + (w_ss - w0) * self.alpha
+            wd = (w1 - w0) / self.dt_s
+        else:   # without spool dynamics the rotor is ideal: no inertia torque or power
+            w1, wd = w_ss, 0.0
         self.omega_rad_s = w1
-        # without spool dynamics the rotor is ideal: no inertia torque or power
-        self.omega_dot_rad_s2 = (w1 - w0) / self.dt_s if spool_lag else 0.0
+        self.omega_dot_rad_s2 = wd
         r = w1 / self.omega_max_rad_s
         r2 = r * r
-        self.thrust_n = self.thrust_max_n * r2
-        self.shaft_torque_nm = self.shaft_torque_max_nm * r2
-        p = self.power_max_w * r2 * r + (self.rotor_inertia_kg_m2 * w1 * self.omega_dot_rad_s2
-                                         / self.efficiency)
-        self.power_w = p if p > 0.0 else 0.0
-        return self.thrust_n
+        t = self.thrust_n = self.thrust_max_n * r2
+        if self.power_max_w:
+            self.shaft_torque_nm = self.shaft_torque_max_nm * r2
+            p = self.power_max_w * r2 * r + self.rotor_inertia_kg_m2 * w1 * wd / self.efficiency
+            self.power_w = p if p > 0.0 else 0.0
+        return t
 
-    def spin_to_steady(self, voltage_ratio: float = 1.0, thrust_curve: bool = True) -> None:
+    def spin_to_steady(self, voltage_ratio: float = 1.0) -> None:
         """Put the rotor at its steady speed for the current throttle (trimmed start)."""
-        self.omega_rad_s = self.steady_omega_rad_s(voltage_ratio, thrust_curve)
-        self.step(voltage_ratio, False, thrust_curve)
-        self.omega_dot_rad_s2 = 0.0
+        self.omega_rad_s = self.steady_omega_rad_s(voltage_ratio)
+        self.step(voltage_ratio, False)
 
 
 class Servo:
@@ -119,7 +135,8 @@ class Servo:
     """
 
     __slots__ = ("slew_rad_s", "deadband_rad", "latency_us", "us_per_rad", "center_us",
-                 "travel_rad", "angle_rad", "target_rad", "moving", "_pending", "stuck")
+                 "travel_rad", "angle_rad", "target_rad", "moving", "pending", "stuck",
+                 "last_pulse_us")
 
     def __init__(self, slew_deg_s: float, deadband_deg: float, latency_s: float,
                  us_per_deg: float, center_us: float = 1500.0,
@@ -133,8 +150,9 @@ class Servo:
         self.angle_rad = 0.0
         self.target_rad = 0.0
         self.moving = False
-        self._pending: list[tuple[int, float]] = []   # (apply at t_us, target rad)
+        self.pending: list[tuple[int, float]] = []   # (apply at t_us, target rad)
         self.stuck = False
+        self.last_pulse_us = center_us
 
     def pulse_to_rad(self, pulse_us: float) -> float:
         a = (pulse_us - self.center_us) / self.us_per_rad
@@ -143,18 +161,20 @@ class Servo:
 
     def command(self, t_us: int, pulse_us: float, latency: bool = True) -> None:
         """A pulse arrives at ``t_us``: it becomes the target after the latency."""
-        self._pending.append((t_us + (self.latency_us if latency else 0),
+        self.last_pulse_us = pulse_us
+        self.pending.append((t_us + (self.latency_us if latency else 0),
                               self.pulse_to_rad(pulse_us)))
 
     def set_angle(self, angle_rad: float) -> None:
         """Place the horn (trimmed start): target and angle both."""
         self.angle_rad = self.target_rad = angle_rad
-        self._pending.clear()
+        self.last_pulse_us = self.center_us + angle_rad * self.us_per_rad
+        self.pending.clear()
         self.moving = False
 
     def step(self, t_us: int, dt_s: float, dynamics: bool) -> bool:
         """Advance to ``t_us``; returns True when the horn angle changed."""
-        pend = self._pending
+        pend = self.pending
         while pend and t_us >= pend[0][0]:
             self.target_rad = pend.pop(0)[1]
         if self.stuck:

@@ -137,7 +137,7 @@ class Imu:
 
     __slots__ = ("cfg", "noise", "normals", "gyro_bias", "accel_bias", "gyro_scale",
                  "accel_scale", "sg", "sa", "rw_g", "rw_a", "bias_period_us", "next_bias_us",
-                 "offset_m", "last")
+                 "offset_m", "last", "_gyro_lim", "_accel_lim")
 
     def __init__(self, cfg: ImuConfig, seed_seq: np.random.SeedSequence, noise: bool = True,
                  offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
@@ -164,6 +164,8 @@ class Imu:
         self.bias_period_us = int(round(dtb * 1e6))
         self.next_bias_us = self.bias_period_us
         self.last: ImuSample | None = None
+        self._gyro_lim = cfg.gyro_range_rad_s
+        self._accel_lim = cfg.accel_range_m_s2
 
     def step_bias(self) -> None:
         """One random-walk step of both biases (``bias_update_hz``)."""
@@ -195,19 +197,28 @@ class Imu:
             fz += ax * ry - ay * rx + wx * uy - wy * ux
         gs, as_, gb, ab = self.gyro_scale, self.accel_scale, self.gyro_bias, self.accel_bias
         if self.noise:
-            n = self.normals.take(6)
+            nm = self.normals                       # Normals.take(6), inlined
+            i = nm.i
+            if i + 6 > len(nm.buf):
+                nm.buf = nm.rng.standard_normal(_BATCH).tolist()
+                i = 0
+            nm.i = i + 6
+            n0, n1, n2, n3, n4, n5 = nm.buf[i:i + 6]
             sg, sa = self.sg, self.sa
-            gx = gs[0] * wx + gb[0] + sg * n[0]
-            gy = gs[1] * wy + gb[1] + sg * n[1]
-            gz = gs[2] * wz + gb[2] + sg * n[2]
-            mx = as_[0] * fx + ab[0] + sa * n[3]
-            my = as_[1] * fy + ab[1] + sa * n[4]
-            mz = as_[2] * fz + ab[2] + sa * n[5]
+            gx = gs[0] * wx + gb[0] + sg * n0
+            gy = gs[1] * wy + gb[1] + sg * n1
+            gz = gs[2] * wz + gb[2] + sg * n2
+            mx = as_[0] * fx + ab[0] + sa * n3
+            my = as_[1] * fy + ab[1] + sa * n4
+            mz = as_[2] * fz + ab[2] + sa * n5
         else:
             gx, gy, gz, mx, my, mz = wx, wy, wz, fx, fy, fz
-        gl, al = self.cfg.gyro_range_rad_s, self.cfg.accel_range_m_s2
-        s = ImuSample(t_us, (_clip(gx, gl), _clip(gy, gl), _clip(gz, gl)),
-                      (_clip(mx, al), _clip(my, al), _clip(mz, al)))
+        gl, al = self._gyro_lim, self._accel_lim
+        if not (-gl < gx < gl and -gl < gy < gl and -gl < gz < gl):   # full scale
+            gx, gy, gz = _clip(gx, gl), _clip(gy, gl), _clip(gz, gl)
+        if not (-al < mx < al and -al < my < al and -al < mz < al):
+            mx, my, mz = _clip(mx, al), _clip(my, al), _clip(mz, al)
+        s = ImuSample(t_us, (gx, gy, gz), (mx, my, mz))
         self.last = s
         return s
 

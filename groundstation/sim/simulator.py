@@ -59,6 +59,9 @@ from .sensors import Gnss, Imu, PowerMonitor, SensorConfig, Tof
 DEFAULT_HOME_LAT_DEG = 36.3725
 DEFAULT_HOME_LON_DEG = 127.3605
 _ZERO3: Vec3 = (0.0, 0.0, 0.0)
+_COS_10DEG = math.cos(math.radians(10.0))
+_rk4_omega = rigid_body.rotate_omega_rk4
+_qexp = rigid_body.quat_exp_step
 
 
 @dataclass(frozen=True)
@@ -178,7 +181,7 @@ class TruthState:
     torque_body_nm: Vec3            # total torque of the last step about the CG
 
 
-@dataclass
+@dataclass(slots=True)
 class SensorOutputs:
     """Samples generated since the previous :meth:`Simulator.sensors_due` call.
 
@@ -215,6 +218,10 @@ class Simulator:
         self.react_frac = v.main_reaction_torque_fraction
         self.roll_arm = v.roll_arm_m
         self.v_ref = v.battery_nominal_v
+        self._inv_v_ref = 1.0 / self.v_ref
+        self._flags = (e.gravity, e.thrust_gimbal, e.roll_fans, e.reaction_torque, e.gyroscopic,
+                       e.drag, e.wind, e.ground, e.spool_lag, e.battery_sag, e.servo_dynamics,
+                       e.pwm_frame)
 
         ss = np.random.SeedSequence(cfg.seed)
         s_imu, s_tof, s_gnss, s_pow, s_wind = ss.spawn(5)
@@ -232,12 +239,12 @@ class Simulator:
 
         self.main = Edf(v.main_thrust_max_n, v.main_rpm_max * RPM_TO_RAD_S, v.main_spool_tau_s,
                         v.main_thrust_curve_k, cfg.dt_s, v.main_power_max_w, v.fan_efficiency,
-                        self.i_rotor)
+                        self.i_rotor, e.thrust_curve)
         # roll fans: speed only sets their thrust here; curve shape assumed as the main's
         self.roll_l = Edf(v.roll_thrust_max_n, 1.0, v.roll_spool_tau_s, v.main_thrust_curve_k,
-                          cfg.dt_s)
+                          cfg.dt_s, thrust_curve=e.thrust_curve)
         self.roll_r = Edf(v.roll_thrust_max_n, 1.0, v.roll_spool_tau_s, v.main_thrust_curve_k,
-                          cfg.dt_s)
+                          cfg.dt_s, thrust_curve=e.thrust_curve)
         self.servo_pitch = Servo(v.servo_slew_deg_s, v.servo_deadband_deg, v.servo_latency_s,
                                  v.servo_us_per_deg, v.servo_center_us)
         self.servo_yaw = Servo(v.servo_slew_deg_s, v.servo_deadband_deg, v.servo_latency_s,
@@ -250,12 +257,13 @@ class Simulator:
         self.body = RigidBodyState(tuple(ini.pos_enu_m), tuple(ini.vel_enu_m_s),
                                    rigid_body.quat_exp_step(tuple(ini.q), 0.0, 0.0, 0.0),
                                    tuple(ini.omega_body_rad_s))
-        self.pwm = ActuatorPwm()
+        pwm = self.trim_pwm() if ini.trim_hover else ActuatorPwm()
+        self._pulses = (pwm.main_us, pwm.tvc_pitch_us, pwm.tvc_yaw_us, pwm.roll_left_us,
+                        pwm.roll_right_us)
         if ini.trim_hover:
-            self.pwm = self.trim_pwm()
-            self._apply_trim(self.pwm)
+            self._apply_trim(pwm)
         else:
-            self._set_servos_from_pwm(self.pwm)
+            self._set_servos_from_pwm(pwm)
         self._latch(0)
         self._update_gimbal()
         self._d_dot = _ZERO3
@@ -265,7 +273,6 @@ class Simulator:
         self._last_force_enu = (0.0, 0.0, 0.0)
         self._last_sf_body = (0.0, 0.0, 0.0)
         self._last_torque = (0.0, 0.0, 0.0)
-        self._omega_dot = (0.0, 0.0, 0.0)
         self._energy_j = 0.0
         self._batt_period_us = 10000
         self._next_batt_us = self._batt_period_us
@@ -317,13 +324,12 @@ class Simulator:
                            roll_right_us=v.esc_min_us + span * u_fan)
 
     def _apply_trim(self, pwm: ActuatorPwm) -> None:
-        e = self.effects
         self._set_servos_from_pwm(pwm)
         self._latch(0)
         vr = self._voltage_ratio_for_steady(pwm)
-        self.main.spin_to_steady(vr, e.thrust_curve)
-        self.roll_l.spin_to_steady(1.0, e.thrust_curve)
-        self.roll_r.spin_to_steady(1.0, e.thrust_curve)
+        self.main.spin_to_steady(vr)
+        self.roll_l.spin_to_steady(1.0)
+        self.roll_r.spin_to_steady(1.0)
         self.battery.update(self.main.power_w, 0.0)
 
     def _voltage_ratio_for_steady(self, pwm: ActuatorPwm) -> float:
@@ -342,20 +348,25 @@ class Simulator:
         It takes effect through the 50 Hz PWM frame, the ESCs' spool and the servos'
         latency/slew (unless those effects are off).
         """
-        self.pwm = ActuatorPwm(pwm.main_us, pwm.tvc_pitch_us, pwm.tvc_yaw_us,
-                               pwm.roll_left_us, pwm.roll_right_us)
-        if not self.effects.pwm_frame:
+        # a copy of the five values: the caller may reuse its object
+        self._pulses = (pwm.main_us, pwm.tvc_pitch_us, pwm.tvc_yaw_us, pwm.roll_left_us,
+                        pwm.roll_right_us)
+        if not self._flags[11]:   # pwm_frame off: the pulses act at once
             self._latch(self.t_us)
 
     def _latch(self, t_us: int) -> None:
         """A PWM frame: the ESCs and servos receive the current pulses."""
-        p, v = self.pwm, self.vehicle
-        self.main.set_pulse_us(p.main_us, v.esc_min_us, v.esc_max_us)
-        self.roll_l.set_pulse_us(p.roll_left_us, v.esc_min_us, v.esc_max_us)
-        self.roll_r.set_pulse_us(p.roll_right_us, v.esc_min_us, v.esc_max_us)
+        main_us, pitch_us, yaw_us, left_us, right_us = self._pulses
+        v = self.vehicle
+        self.main.set_pulse_us(main_us, v.esc_min_us, v.esc_max_us)
+        self.roll_l.set_pulse_us(left_us, v.esc_min_us, v.esc_max_us)
+        self.roll_r.set_pulse_us(right_us, v.esc_min_us, v.esc_max_us)
         lat = self.effects.servo_dynamics
-        self.servo_pitch.command(t_us, p.tvc_pitch_us, lat)
-        self.servo_yaw.command(t_us, p.tvc_yaw_us, lat)
+        sp, sy = self.servo_pitch, self.servo_yaw
+        if pitch_us != sp.last_pulse_us or sp.pending:
+            sp.command(t_us, pitch_us, lat)
+        if yaw_us != sy.last_pulse_us or sy.pending:
+            sy.command(t_us, yaw_us, lat)
 
     def _update_gimbal(self) -> None:
         exact = self.effects.linkage
@@ -372,8 +383,14 @@ class Simulator:
         f = self.faults
         self.servo_pitch.stuck = f.servo_stuck_pitch
         self.servo_yaw.stuck = f.servo_stuck_yaw
+        self.main.set_factor(f.thrust_factor)
 
     # ------------------------------------------------------------------ stepping
+
+    @property
+    def pwm(self) -> ActuatorPwm:
+        """The pulses last written by :meth:`set_actuators` (a copy)."""
+        return ActuatorPwm(*self._pulses)
 
     @property
     def t_s(self) -> float:
@@ -395,18 +412,22 @@ class Simulator:
         self.step(int(round(seconds / self.dt_s)))
 
     def _step_once(self) -> None:
-        e = self.effects
+        (e_grav, e_tg, e_rf, e_rt, e_gyro, e_drag, e_wind, e_ground, e_spool, e_sag, e_sd,
+         e_pwm) = self._flags
         t_us = self.t_us
         dt = self.dt_s
         if t_us >= self.next_frame_us:
             self.next_frame_us += self.frame_us
-            if e.pwm_frame:
+            if e_pwm:
                 self._latch(t_us)
 
-        # --- actuators
-        sd = e.servo_dynamics
-        moved = self.servo_pitch.step(t_us, dt, sd)
-        moved = self.servo_yaw.step(t_us, dt, sd) or moved
+        # --- actuators (servos only when something is in flight or moving)
+        sp, sy = self.servo_pitch, self.servo_yaw
+        moved = False
+        if sp.pending or sp.angle_rad != sp.target_rad:
+            moved = sp.step(t_us, dt, e_sd)
+        if sy.pending or sy.angle_rad != sy.target_rad:
+            moved = sy.step(t_us, dt, e_sd) or moved
         if moved:
             d0 = self._d
             self._update_gimbal()
@@ -414,11 +435,10 @@ class Simulator:
             self._d_dot = ((d1[0] - d0[0]) / dt, (d1[1] - d0[1]) / dt, (d1[2] - d0[2]) / dt)
         elif self._d_dot is not _ZERO3:
             self._d_dot = _ZERO3
-        vr = self.battery.voltage_v / self.v_ref if e.battery_sag else 1.0
         main = self.main
-        thrust = main.step(vr, e.spool_lag, e.thrust_curve, self.faults.thrust_factor)
-        tl = self.roll_l.step(1.0, e.spool_lag, e.thrust_curve)
-        tr = self.roll_r.step(1.0, e.spool_lag, e.thrust_curve)
+        thrust = main.step(self.battery.voltage_v * self._inv_v_ref if e_sag else 1.0, e_spool)
+        tl = self.roll_l.step(1.0, e_spool)
+        tr = self.roll_r.step(1.0, e_spool)
 
         # --- body-frame forces and torques
         body = self.body
@@ -428,12 +448,12 @@ class Simulator:
         lt = self.lever_m * thrust
         tx, ty, tz = 0.0, lt * dz, -lt * dy
         spin = self.spin
-        if e.roll_fans:
+        if e_rf:
             tx += spin * self.roll_arm * (tl + tr)
-        if e.reaction_torque:
+        if e_rt:
             tx -= spin * (self.react_frac * main.shaft_torque_nm
                           + self.i_rotor * main.omega_dot_rad_s2)
-        if e.gyroscopic:
+        if e_gyro:
             hk = spin * self.i_rotor * main.omega_rad_s
             hx, hy, hz = hk * dx, hk * dy, hk * dz
             ddx, ddy, ddz = self._d_dot
@@ -453,31 +473,40 @@ class Simulator:
         c22 = 1.0 - 2.0 * (qx * qx + qy * qy)
         vx, vy, vz = body.vel_enu_m_s
 
-        if e.wind:
+        if e_drag:
+            # aero.Drag, inlined: axial at the CG, crossflow at the centre of pressure
+            if e_wind:
+                w = self.wind
+                if t_us >= w.next_us:
+                    w.update(t_us)
+                wex, wey, wez = w.wind_enu_m_s
+                ax_, ay_, az_ = vx - wex, vy - wey, vz - wez
+            else:
+                ax_, ay_, az_ = vx, vy, vz
+            ub = c00 * ax_ + c10 * ay_ + c20 * az_
+            vb = c01 * ax_ + c11 * ay_ + c21 * az_
+            wb = c02 * ax_ + c12 * ay_ + c22 * az_
+            dr = self.drag
+            fbx -= dr.k_axial * ub * (ub if ub > 0.0 else -ub)
+            ks = dr.k_side * math.sqrt(vb * vb + wb * wb)
+            dfy, dfz = -ks * vb, -ks * wb
+            fby += dfy
+            fbz += dfz
+            cp = dr.cp_above_cg_m
+            ty -= cp * dfz
+            tz += cp * dfy
+        elif e_wind:
             w = self.wind
             if t_us >= w.next_us:
                 w.update(t_us)
-            wex, wey, wez = w.wind_enu_m_s
-        else:
-            wex = wey = wez = 0.0
-        if e.drag:
-            ax_, ay_, az_ = vx - wex, vy - wey, vz - wez
-            (dfx, dfy, dfz), (dtx, dty, dtz) = self.drag.force_torque_body(
-                c00 * ax_ + c10 * ay_ + c20 * az_, c01 * ax_ + c11 * ay_ + c21 * az_,
-                c02 * ax_ + c12 * ay_ + c22 * az_)
-            fbx += dfx
-            fby += dfy
-            fbz += dfz
-            tx += dtx
-            ty += dty
-            tz += dtz
 
         fex = c00 * fbx + c01 * fby + c02 * fbz
         fey = c10 * fbx + c11 * fby + c12 * fbz
         fez = c20 * fbx + c21 * fby + c22 * fbz
-        if e.ground and body.pos_enu_m[2] < self.ground.reach_m:
+        if e_ground and body.pos_enu_m[2] < self.ground.reach_m:
+            g = self.ground
             dcm = (c00, c01, c02, c10, c11, c12, c20, c21, c22)
-            (gx, gy, gz), (gtx, gty, gtz) = self.ground.force_torque(
+            (gx, gy, gz), (gtx, gty, gtz) = g.force_torque(
                 body.pos_enu_m, body.vel_enu_m_s, body.omega_body_rad_s, dcm)
             fex += gx
             fey += gy
@@ -485,8 +514,9 @@ class Simulator:
             tx += gtx
             ty += gty
             tz += gtz
-            self.on_ground = self.ground.in_contact > 0
-            if self.on_ground and not self.tipped_over and self.ground.past_legs(
+            self.on_ground = g.in_contact > 0
+            # upright within 10 deg the CG is always over the legs (tip-over needs 14.4 deg)
+            if self.on_ground and not self.tipped_over and c20 < _COS_10DEG and g.past_legs(
                     body.pos_enu_m, dcm):
                 self.tipped_over = True
         else:
@@ -494,12 +524,12 @@ class Simulator:
         m = self.mass_kg
         im = 1.0 / m
         # specific force (non-gravitational) in body axes, for the accelerometer
-        sf = ((c00 * fex + c10 * fey + c20 * fez) * im, (c01 * fex + c11 * fey + c21 * fez) * im,
-              (c02 * fex + c12 * fey + c22 * fez) * im)
-        if e.gravity:
+        sfx = (c00 * fex + c10 * fey + c20 * fez) * im
+        sfy = (c01 * fex + c11 * fey + c21 * fez) * im
+        sfz = (c02 * fex + c12 * fey + c22 * fez) * im
+        if e_grav:
             fez -= m * G_M_S2
         self._last_force_enu = (fex, fey, fez)
-        self._last_sf_body = sf
         self._last_torque = (tx, ty, tz)
 
         # --- integrate (rigid_body.step, inlined for speed)
@@ -510,16 +540,14 @@ class Simulator:
         body.pos_enu_m = (px + (vx + nvx) * h, py + (vy + nvy) * h, pz + (vz + nvz) * h)
         body.vel_enu_m_s = (nvx, nvy, nvz)
         ix, iy, iz = self.inertia
-        n0, n1, n2 = rigid_body.rotate_omega_rk4(wx, wy, wz, tx, ty, tz, ix, iy, iz, dt)
+        n0, n1, n2 = _rk4_omega(wx, wy, wz, tx, ty, tz, ix, iy, iz, dt)
         body.omega_body_rad_s = (n0, n1, n2)
         c = dt * dt / 12.0
-        body.q = rigid_body.quat_exp_step(body.q, (wx + n0) * h + c * (wy * n2 - wz * n1),
-                                          (wy + n1) * h + c * (wz * n0 - wx * n2),
-                                          (wz + n2) * h + c * (wx * n1 - wy * n0))
-        od = ((n0 - wx) / dt, (n1 - wy) / dt, (n2 - wz) / dt)
-        self._omega_dot = od
+        body.q = _qexp(body.q, (wx + n0) * h + c * (wy * n2 - wz * n1),
+                       (wy + n1) * h + c * (wz * n0 - wx * n2),
+                       (wz + n2) * h + c * (wx * n1 - wy * n0))
 
-        # --- time, battery, sensors
+        # --- time, faults, battery, sensors
         t_us += self.dt_us
         self.t_us = t_us
         if t_us >= self.faults.next_edge_us:   # the state at t_us: sensors and next step
@@ -531,9 +559,16 @@ class Simulator:
             per = self._batt_period_us * 1e-6
             self.battery.update(self._energy_j / per, per)
             self._energy_j = 0.0
+        sf = (sfx, sfy, sfz)
+        self._last_sf_body = sf
         if t_us >= self._next_imu_us:
             self._next_imu_us += self._imu_period_us
-            self._sample_imu(t_us, (n0, n1, n2), od, sf)
+            od = ((n0 - wx) / dt, (n1 - wy) / dt, (n2 - wz) / dt)
+            f = self.faults
+            if f.imu_dropout or f.imu_freeze:
+                self._sample_imu(t_us, (n0, n1, n2), od, sf)
+            else:
+                self._imu_out.append(self.imu.sample(t_us, (n0, n1, n2), od, sf))
         if t_us >= self._next_tof_us:
             self._next_tof_us += self._tof_period_us
             self._sample_tof(t_us)
