@@ -38,6 +38,9 @@ app.add_typer(linkage_app, name="linkage")
 from groundstation.commands.params_cmd import params_app  # noqa: E402
 
 app.add_typer(params_app, name="params")
+from groundstation.commands.sim_cmd import sim_app  # noqa: E402
+
+app.add_typer(sim_app, name="sim")
 
 
 def main() -> None:  # pragma: no cover - console entry

@@ -1,0 +1,157 @@
+"""``vtvl sim``: fly a scenario on the built-in simulator; ``vtvl sim monte-carlo``."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import typer
+
+from groundstation.commands.errors import fail
+
+sim_app = typer.Typer(no_args_is_help=False, invoke_without_command=True,
+                      help="Fly the SIL vehicle on the built-in simulator.")
+
+_KEY_ORDER = ("flight_software", "scenario", "seed", "attitude_error_rms_deg",
+              "attitude_error_max_deg", "altitude_error_rms_m", "position_drift_m",
+              "overshoot_pct", "rise_time_s", "settling_time_s", "touchdown_speed_m_s",
+              "touchdown_tilt_deg", "tvc_saturation_s", "crashed", "real_time_factor",
+              "wall_time_s", "sim_duration_s")
+
+
+def _scenario(name: str, duration: float | None):
+    from groundstation.sim import scenarios
+
+    try:
+        sc = scenarios.get(name)
+        return sc.with_duration(duration) if duration is not None else sc
+    except scenarios.ScenarioError as exc:
+        fail(str(exc))
+
+
+def _params(param_file: Path | None, param_set: str | None):
+    from groundstation.gnc_mirror.params import ParamTable
+
+    if param_file is None and param_set is None:
+        return None
+    try:
+        table = ParamTable.from_set(param_set or "default")
+    except KeyError as exc:
+        fail(str(exc.args[0]))
+    if param_file is not None:
+        from groundstation.commands.param_files import ParamFileError, load_param_file
+
+        try:
+            values = load_param_file(param_file)
+        except ParamFileError as exc:
+            fail(str(exc))
+        for name, value in values.items():
+            ok, reason, _ = table.set(name, value)
+            if not ok:
+                fail(f"{param_file}: {reason}")
+    return table
+
+
+def print_metrics(m: dict, as_json: bool) -> None:
+    if as_json:
+        typer.echo(json.dumps(m, indent=2))
+        return
+    for k in _KEY_ORDER + tuple(k for k in m if k not in _KEY_ORDER):
+        if k not in m:
+            continue
+        v = m[k]
+        if isinstance(v, float):
+            v = f"{v:.4g}" if math.isfinite(v) else str(v)
+        typer.echo(f"  {k:24s} {v}")
+
+
+@sim_app.callback()
+def sim(
+    ctx: typer.Context,
+    scenario: str = typer.Option("takeoff-hover-land", "--scenario", "-s",
+                                 help="Built-in scenario name or a TOML scenario file."),
+    duration: float | None = typer.Option(None, "--duration", help="Override the scenario's "
+                                          "duration [s]."),
+    seed: int = typer.Option(0, "--seed", help="Random seed (same seed, same flight)."),
+    headless: bool = typer.Option(False, "--headless", help="No dashboard: fly, record, "
+                                  "print the metrics."),
+    as_json: bool = typer.Option(False, "--json", help="Print the metrics as JSON."),
+    tlog: Path | None = typer.Option(None, "--tlog", help="Where to record the ground "
+                                     "station's tlog."),
+    speed: float | None = typer.Option(None, "--speed", help="Pace at X times real time "
+                                       "(default: real time with the dashboard, as fast as "
+                                       "possible headless)."),
+    param_set: str | None = typer.Option(None, "--param-set", help="Named parameter set "
+                                         "(default, paper)."),
+    param_file: Path | None = typer.Option(None, "--params", help="Parameter file to apply "
+                                           "(from `vtvl params save` or `tune auto`)."),
+) -> None:
+    """Fly one scenario with the ground station connected over a real loopback link.
+
+    Examples:
+      vtvl sim --headless --scenario hover --json
+      vtvl sim --headless --scenario pitch-step --seed 3 --tlog pitch.tlog
+      vtvl sim --headless --scenario my_flight.toml --duration 20
+    """
+    if ctx.invoked_subcommand is not None:
+        return
+    from groundstation.sil.runner import RunOptions, run
+
+    sc = _scenario(scenario, duration)
+    if speed is not None and not speed > 0:
+        fail("--speed must be positive")
+    params = _params(param_file, param_set)
+    if tlog is None:
+        tlog = Path("runs") / f"{sc.name}-seed{seed}.tlog"
+    try:
+        tlog.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        fail(f"cannot create {tlog.parent}: {exc.strerror}")
+    result = run(sc, RunOptions(seed=seed, speed=speed, tlog_path=tlog, params=params))
+    print_metrics(result.metrics, as_json)
+    if not as_json:
+        typer.echo(f"tlog: {tlog}")
+
+
+@sim_app.command("monte-carlo")
+def monte_carlo(
+    scenario: str = typer.Option("takeoff-hover-land", "--scenario", "-s"),
+    runs: int = typer.Option(20, "--runs", min=1, help="Number of flights (seeds)."),
+    jobs: int = typer.Option(1, "--jobs", "-j", min=1, help="Parallel processes."),
+    first_seed: int = typer.Option(0, "--first-seed", help="Seed of the first run."),
+    duration: float | None = typer.Option(None, "--duration"),
+    no_spreads: bool = typer.Option(False, "--no-spreads", help="Nominal vehicle in every "
+                                    "run (seeds only)."),
+    param_set: str | None = typer.Option(None, "--param-set"),
+    as_json: bool = typer.Option(False, "--json"),
+) -> None:
+    """Fly a scenario over many seeds and vehicle spreads; print the distribution.
+
+    Example: vtvl sim monte-carlo --scenario takeoff-hover-land --runs 100 --jobs 2
+    """
+    from groundstation.gnc_mirror.params import PARAM_SETS
+    from groundstation.sil.campaign import NO_SPREADS, Spreads, run_campaign, summarize
+
+    sc = _scenario(scenario, duration)
+    if param_set is not None and param_set not in PARAM_SETS:
+        fail(f"unknown parameter set {param_set!r}; known: {', '.join(sorted(PARAM_SETS))}")
+
+    def progress(done: int, total: int) -> None:
+        if not as_json:
+            typer.echo(f"\r  {done}/{total} flights", nl=done == total, err=True)
+
+    results = run_campaign(sc, runs, jobs=jobs, first_seed=first_seed,
+                           spreads=NO_SPREADS if no_spreads else Spreads(),
+                           params=PARAM_SETS.get(param_set) if param_set else None,
+                           progress=progress)
+    summary = summarize(results, sc)
+    if as_json:
+        typer.echo(json.dumps(summary, indent=2))
+        return
+    typer.echo(f"{sc.name}: {summary['runs']} runs, {summary['failures']} failed "
+               f"({100 * summary['failure_rate']:.1f} %)")
+    typer.echo(f"  {'metric':24s} {'mean':>9s} {'p5':>9s} {'p50':>9s} {'p95':>9s} {'max':>9s}")
+    for k, d in summary["metrics"].items():
+        typer.echo(f"  {k:24s} " + " ".join(f"{d[s]:9.4g}" for s in
+                                             ("mean", "p5", "p50", "p95", "max")))

@@ -1,0 +1,322 @@
+"""The vehicle side of the dialect for a Python :class:`FlightSoftware`.
+
+Implements what the firmware's ``core`` Comms implements, with the same wire
+conventions (``dialects/vtvl.xml`` top comment):
+
+* HEARTBEAT: MAV_TYPE_ROCKET, custom_mode = flight mode, SAFETY_ARMED when armed;
+* COMMAND_LONG -> COMMAND_ACK: arm/disarm (kill = disarm with param2 21196), DO_SET_MODE,
+  PREFLIGHT_CALIBRATION, SET_MESSAGE_INTERVAL, MAV_CMD_VTVL_SETPOINT,
+  MAV_CMD_VTVL_MIRROR_MODE; a refusal sends its reason as STATUSTEXT *before* the ACK;
+* the parameter protocol: PARAM_REQUEST_LIST / READ / SET -> PARAM_VALUE; a refused set
+  keeps and echoes the old value, with the reason as STATUSTEXT;
+* VTVL_SETPOINT messages (streamed, not acknowledged);
+* telemetry at the rates of :class:`TelemetryRates`, sensor samples stamped when
+  consumed (the mirror stream).
+
+Every MAVLink object is built through ``conn.mav`` and :mod:`groundstation.link.codec`.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+from collections.abc import Callable
+from typing import Any
+
+from groundstation.gnc_mirror.enums import FlightMode, SetpointMask
+from groundstation.gnc_mirror.flight_software import FlightSoftware, Setpoint
+from groundstation.gnc_mirror.params import PARAM_DEFS
+from groundstation.gnc_mirror.types import GnssSample, ImuSample, PowerSample, TofSample
+from groundstation.link import codec
+from groundstation.link.connection import Connection
+
+from .telemetry import TelemetryRates
+
+FORCE_DISARM_MAGIC = 21196
+_MIRROR_OFF, _MIRROR_LOSSLESS, _MIRROR_DECIMATED = 0, 1, 2
+
+
+def _f32(x: float) -> float:
+    """Round to float32, the precision of the wire (so the mirror sees the same input)."""
+    return struct.unpack("<f", struct.pack("<f", x))[0]
+
+
+class VehicleProtocol:
+    """Answer a ground station on ``conn`` on behalf of ``fs``.
+
+    Parameters
+    ----------
+    conn : the vehicle-side connection (system 1, component 1, ``gcs_heartbeat=False``).
+    fs : the flight software.
+    now_us : the vehicle clock (µs since boot), the simulation's in SIL.
+    """
+
+    def __init__(self, conn: Connection, fs: FlightSoftware, now_us: Callable[[], int]):
+        self.conn = conn
+        self.fs = fs
+        self.mav = conn.mav
+        self.module = conn.module
+        self.now_us = now_us
+        self.rates = TelemetryRates({i: c.msgname for i, c in self.module.mavlink_map.items()})
+        self._defs = sorted(PARAM_DEFS, key=lambda d: d.index)
+        self._wire_index = {d.name: i for i, d in enumerate(self._defs)}
+        self.link_enabled = True   # False while a link-drop fault is active
+        self.commands_handled = 0
+        conn.set_heartbeat(self._heartbeat)
+        conn.subscribe(self._on_message)
+        m = self.module
+        self._handlers: dict[int, Callable[[Any], tuple[int, str]]] = {
+            m.MAV_CMD_COMPONENT_ARM_DISARM: self._cmd_arm_disarm,
+            m.MAV_CMD_DO_SET_MODE: self._cmd_set_mode,
+            m.MAV_CMD_PREFLIGHT_CALIBRATION: self._cmd_calibrate,
+            m.MAV_CMD_SET_MESSAGE_INTERVAL: self._cmd_message_interval,
+            m.MAV_CMD_VTVL_SETPOINT: self._cmd_setpoint,
+            m.MAV_CMD_VTVL_MIRROR_MODE: self._cmd_mirror_mode,
+        }
+
+    # ------------------------------------------------------------------ outgoing
+    def _heartbeat(self) -> Any:
+        st = self.fs.state
+        m = self.module
+        if st.mode == FlightMode.KILL or st.failsafe_flags:
+            status = m.MAV_STATE_CRITICAL
+        elif st.armed:
+            status = m.MAV_STATE_ACTIVE
+        else:
+            status = m.MAV_STATE_STANDBY
+        return codec.encode(self.mav, codec.Heartbeat.vehicle(int(st.mode), st.armed, status))
+
+    def send(self, data: Any) -> None:
+        if self.link_enabled:
+            self.conn.send(codec.encode(self.mav, data) if not hasattr(data, "pack") else data)
+
+    def status(self, severity: int, text: str) -> None:
+        self.send(codec.StatusText(severity, text[:50]))
+
+    def flush_events(self) -> list[str]:
+        texts = []
+        for ev in self.fs.pop_events():
+            self.status(ev.severity, ev.text)
+            texts.append(ev.text)
+        return texts
+
+    # ------------------------------------------------------------------ incoming
+    def _for_us(self, msg: Any) -> bool:
+        ts = getattr(msg, "target_system", 0)
+        tc = getattr(msg, "target_component", 0)
+        return ts in (0, self.conn.system_id) and tc in (0, self.conn.component_id)
+
+    def _on_message(self, msg: Any) -> None:
+        if not self.link_enabled:
+            return
+        name = msg.get_type()
+        if name == "HEARTBEAT":
+            if msg.type == self.module.MAV_TYPE_GCS:
+                self.fs.on_gcs_heartbeat(self.now_us())
+        elif name == "COMMAND_LONG":
+            if self._for_us(msg):
+                self._on_command(msg)
+        elif name == "PARAM_REQUEST_LIST":
+            if self._for_us(msg):
+                for d in self._defs:
+                    self._send_param(d.name)
+        elif name == "PARAM_REQUEST_READ":
+            if self._for_us(msg):
+                self._on_param_read(msg)
+        elif name == "PARAM_SET":
+            if self._for_us(msg):
+                self._on_param_set(msg)
+        elif name == "VTVL_SETPOINT":
+            if msg.target_system == self.conn.system_id:
+                self.fs.set_setpoint(_setpoint_from_msg(msg))
+
+    def _on_command(self, msg: Any) -> None:
+        self.commands_handled += 1
+        handler = self._handlers.get(msg.command)
+        m = self.module
+        if handler is None:
+            result, reason = m.MAV_RESULT_UNSUPPORTED, f"command {msg.command} unsupported"
+        else:
+            result, reason = handler(msg)
+        emitted = self.flush_events()
+        if result != m.MAV_RESULT_ACCEPTED and reason and reason not in emitted:
+            self.status(4, reason)  # MAV_SEVERITY_WARNING: the human reason for the refusal
+        self.send(self.mav.command_ack_encode(msg.command, result, 0, 0,
+                                              msg.get_srcSystem(), msg.get_srcComponent()))
+
+    def _result(self, ok: bool, reason: str, refused=None) -> tuple[int, str]:
+        m = self.module
+        return (m.MAV_RESULT_ACCEPTED if ok else (refused or m.MAV_RESULT_DENIED), reason)
+
+    def _cmd_arm_disarm(self, msg: Any) -> tuple[int, str]:
+        if msg.param1 >= 0.5:
+            ok, reason = self.fs.arm()
+            return self._result(ok, reason, self.module.MAV_RESULT_TEMPORARILY_REJECTED)
+        if int(round(msg.param2)) == FORCE_DISARM_MAGIC:
+            self.fs.kill("kill commanded by the ground station")
+            ok, reason = self.fs.disarm(force=True)
+            return self._result(ok, reason)
+        ok, reason = self.fs.disarm(force=False)
+        return self._result(ok, reason)
+
+    def _cmd_set_mode(self, msg: Any) -> tuple[int, str]:
+        if not int(msg.param1) & self.module.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            return self._result(False, "DO_SET_MODE needs param1 = CUSTOM_MODE_ENABLED")
+        ok, reason = self.fs.set_mode(int(msg.param2))
+        return self._result(ok, reason)
+
+    def _cmd_calibrate(self, msg: Any) -> tuple[int, str]:
+        gyro, level = int(msg.param1) == 1, int(msg.param5) == 2
+        ok, reason = self.fs.calibrate(gyro=gyro, level=level)
+        return self._result(ok, reason, self.module.MAV_RESULT_TEMPORARILY_REJECTED)
+
+    def _cmd_message_interval(self, msg: Any) -> tuple[int, str]:
+        ok, reason = self.rates.set_interval(int(msg.param1), msg.param2)
+        return self._result(ok, reason)
+
+    def _cmd_setpoint(self, msg: Any) -> tuple[int, str]:
+        mask = int(msg.param1)
+        values = (msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
+        if not all(math.isfinite(v) for v in values):
+            return self._result(False, "setpoint refused: non-finite value")
+        if mask & SetpointMask.ALTITUDE and mask & SetpointMask.THROTTLE:
+            return self._result(False, "setpoint refused: altitude and throttle are exclusive")
+        throttle = msg.param7 if mask & SetpointMask.THROTTLE else 0.0
+        alt = msg.param7 if mask & SetpointMask.ALTITUDE else 0.0
+        self.fs.set_setpoint(Setpoint.from_display(
+            msg.param2, msg.param3, msg.param4, alt_m=alt, east_m=msg.param5,
+            north_m=msg.param6, throttle=throttle, mask=mask))
+        return self._result(True, "")
+
+    def _cmd_mirror_mode(self, msg: Any) -> tuple[int, str]:
+        mode = int(msg.param1)
+        imu_id = self.module.MAVLINK_MSG_ID_HIGHRES_IMU
+        if mode == _MIRROR_OFF:
+            return self._result(*self.rates.set_interval(imu_id, -1))
+        if mode == _MIRROR_LOSSLESS:
+            return self._result(*self.rates.set_interval(imu_id, 0))
+        if mode == _MIRROR_DECIMATED and msg.param2 > 0:
+            return self._result(*self.rates.set_interval(imu_id, 1e6 / msg.param2))
+        return self._result(False, "mirror mode: 0 off, 1 lossless, 2 decimated with a rate")
+
+    # ------------------------------------------------------------------ parameters
+    def _send_param(self, name: str) -> None:
+        d = self._defs[self._wire_index[name]]
+        m = self.module
+        value = float(self.fs.params[name])
+        ptype = m.MAV_PARAM_TYPE_INT32 if d.type == "int" else m.MAV_PARAM_TYPE_REAL32
+        # integer parameters are C-cast encoded into the float field (dialect convention)
+        self.send(self.mav.param_value_encode(name.encode(), value, ptype, len(self._defs),
+                                              self._wire_index[name]))
+
+    def _on_param_read(self, msg: Any) -> None:
+        if msg.param_index >= 0:
+            if msg.param_index < len(self._defs):
+                self._send_param(self._defs[msg.param_index].name)
+            return
+        name = _param_name(msg.param_id)
+        if name in self._wire_index:
+            self._send_param(name)
+        else:
+            self.status(4, f"unknown parameter {name!r}")
+
+    def _on_param_set(self, msg: Any) -> None:
+        name = _param_name(msg.param_id)
+        ok, reason, _ = self.fs.set_param(name, msg.param_value)
+        if not ok:
+            self.status(4, f"param refused: {reason}")
+        if name in self._wire_index:
+            self._send_param(name)  # echo what is held now: the new value, or the old one
+
+    # ------------------------------------------------------------------ telemetry
+    def telemetry(self, now_us: int, imu: ImuSample | None, tof: TofSample | None,
+                  gnss: GnssSample | None, power: PowerSample | None) -> None:
+        """Send what is due after a fast-loop step at ``now_us``."""
+        if not self.link_enabled:
+            self.fs.pop_events()
+            return
+        self.flush_events()
+        r = self.rates
+        st = self.fs.state
+        if imu is not None and r.due("HIGHRES_IMU", now_us):
+            self.send(codec.Imu(imu.time_us, imu.accel_m_s2, imu.gyro_rad_s,
+                                fields_updated=0x3F))
+        if tof is not None and r.due("VTVL_TOF", now_us):
+            self.send(codec.TofRange(tof.time_us, tof.range_m, tof.valid))
+        if gnss is not None and r.due("GPS_RAW_INT", now_us):
+            self.send(codec.Gnss(gnss.time_us, 3 if gnss.fix else 0, gnss.lat_deg,
+                                 gnss.lon_deg, 0.0))
+        if power is not None and r.due("VTVL_POWER", now_us):
+            self.send(codec.Power(power.time_us, power.voltage_v, power.current_a))
+        if r.due("VTVL_STATE", now_us):
+            self.send(codec.VehicleState(now_us, st.pos_enu_m, st.vel_enu_m_s, st.q,
+                                         st.rates_body_rad_s, st.tilt_rad,
+                                         int(st.estimator_flags), int(st.failsafe_flags),
+                                         int(st.mode), st.armed))
+        if r.due("VTVL_ACTUATORS", now_us):
+            a = st.actuators
+            p = a.pwm
+            self.send(codec.Actuators(now_us, a.gimbal_pitch_rad, a.gimbal_yaw_rad,
+                                      a.main_throttle, a.roll_left_throttle,
+                                      a.roll_right_throttle, round(p.tvc_pitch_us),
+                                      round(p.tvc_yaw_us), round(p.main_us),
+                                      round(p.roll_left_us), round(p.roll_right_us),
+                                      int(st.saturation)))
+        if r.due("VTVL_CONTROLLER", now_us):
+            for axis, loop, info in st.controller_records():
+                self.send(codec.ControllerRecord(now_us, int(axis), int(loop), info.setpoint,
+                                                 info.measurement, info.error, info.p,
+                                                 info.i, info.d, info.ff, info.output,
+                                                 bool(info.saturated)))
+        if r.due("VTVL_SETPOINT", now_us):
+            sp = st.setpoint
+            self.send(codec.Setpoint(int(sp.mask), st.q_sp, sp.roll_rad, sp.pitch_rad,
+                                     sp.yaw_rad, sp.alt_m, sp.east_m, sp.north_m,
+                                     sp.throttle, target_system=0, target_component=0))
+        boot_ms = now_us // 1000
+        if r.due("ATTITUDE_QUATERNION", now_us):
+            self.send(codec.Attitude(boot_ms, st.q, st.rates_body_rad_s))
+        if r.due("LOCAL_POSITION_NED", now_us):
+            self.send(codec.LocalPosition(boot_ms, st.pos_enu_m, st.vel_enu_m_s))
+        if r.due("SERVO_OUTPUT_RAW", now_us):
+            p = st.actuators.pwm
+            self.send(codec.ServoOutputs(now_us, 0, tuple(round(x) for x in (
+                p.main_us, p.tvc_pitch_us, p.tvc_yaw_us, p.roll_left_us, p.roll_right_us))))
+        v = st.battery_v
+        if v is not None:
+            if r.due("SYS_STATUS", now_us):
+                self.send(codec.Battery("SYS_STATUS", v))
+            if r.due("BATTERY_STATUS", now_us):
+                self.send(codec.Battery("BATTERY_STATUS", v))
+
+
+def _param_name(raw: Any) -> str:
+    if isinstance(raw, bytes):
+        raw = raw.decode("ascii", "replace")
+    return raw.split("\x00", 1)[0]
+
+
+def _setpoint_from_msg(msg: Any) -> Setpoint:
+    return Setpoint(q=tuple(msg.q), alt_m=msg.alt, east_m=msg.east, north_m=msg.north,
+                    throttle=msg.throttle, roll_rad=msg.roll, pitch_rad=msg.pitch,
+                    yaw_rad=msg.yaw, mask=int(msg.mask))
+
+
+def quantize_imu(s: ImuSample, now_us: int) -> ImuSample:
+    """The sample as the wire carries it (float32, stamped with the step time)."""
+    g, a = s.gyro_rad_s, s.accel_m_s2
+    return ImuSample(now_us, (_f32(g[0]), _f32(g[1]), _f32(g[2])),
+                     (_f32(a[0]), _f32(a[1]), _f32(a[2])))
+
+
+def quantize_tof(s: TofSample, now_us: int) -> TofSample:
+    return TofSample(now_us, _f32(s.range_m), bool(s.valid))
+
+
+def quantize_gnss(s: GnssSample, now_us: int) -> GnssSample:
+    return GnssSample(now_us, round(s.lat_deg * 1e7) / 1e7, round(s.lon_deg * 1e7) / 1e7,
+                      bool(s.fix))
+
+
+def quantize_power(s: PowerSample, now_us: int) -> PowerSample:
+    return PowerSample(now_us, _f32(s.voltage_v), _f32(s.current_a))

@@ -1,0 +1,118 @@
+"""Fly one scenario: the SIL vehicle and the ground station over a real loopback link.
+
+Lockstep and deterministic: one process steps the vehicle, and both sides' connections
+run on one :class:`SimClock` that follows the simulation, so heartbeats, link timeouts
+and failsafe timers all count simulated seconds, at real time (``speed=1``), at
+``speed=X``, or as fast as possible (``speed=None``). The ground-station side records
+the tlog; the metrics are computed from the simulator's truth (:mod:`sim.metrics`).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from groundstation.gnc_mirror.params import ParamTable
+from groundstation.link.clock import SimClock
+from groundstation.link.connection import Connection
+from groundstation.link.tlog import TlogWriter
+from groundstation.sim import metrics as sim_metrics
+from groundstation.sim.scenarios import Scenario
+from groundstation.vehicle import VehicleDescription
+
+from .vehicle import FAST_PERIOD_US, TRACE_EVERY_STEPS, SilVehicle
+
+#: ground-station and vehicle connections are serviced every this many fast steps
+POLL_EVERY_STEPS = 5
+
+
+@dataclass
+class RunOptions:
+    seed: int = 0
+    duration_s: float | None = None     # overrides the scenario's own
+    speed: float | None = None          # None: as fast as possible; 1.0: real time
+    link: bool = True                   # False: no MAVLink at all (campaigns)
+    tlog_path: Path | None = None
+    params: ParamTable | None = None
+    #: called with (vehicle, gcs_messages) at every poll: dashboards hook in here
+    on_poll: Callable[[SilVehicle, list[Any]], None] | None = None
+    #: optional (gcs_url_for_vehicle_port) -> (url, pump) to put a fault proxy in between
+    link_wrapper: Callable[[int, SimClock], tuple[str, Callable[[], None]]] | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class RunResult:
+    metrics: dict[str, Any]
+    vehicle: SilVehicle
+    gcs_stats: dict[str, Any] | None
+    tlog_path: Path | None
+
+
+def run(scenario: Scenario, options: RunOptions | None = None,
+        plant: VehicleDescription | None = None) -> RunResult:
+    """Fly ``scenario`` once and return its metrics (issue 4 keys).
+
+    ``plant`` is the simulated vehicle when it differs from the nominal one.
+    """
+    opt = options or RunOptions()
+    if opt.duration_s is not None:
+        scenario = scenario.with_duration(opt.duration_s)
+    clock = SimClock(0.0)
+    vconn = gcs = writer = None
+    pump: Callable[[], None] | None = None
+    if opt.link:
+        vconn = Connection("udpin:127.0.0.1:0", system_id=1, component_id=1, clock=clock,
+                           gcs_heartbeat=False)
+        port = vconn.local_address[1]
+        url = f"udpout:127.0.0.1:{port}"
+        if opt.link_wrapper is not None:
+            url, pump = opt.link_wrapper(port, clock)
+        gcs = Connection(url, clock=clock)
+        if opt.tlog_path is not None:
+            writer = TlogWriter(opt.tlog_path)
+            gcs.add_frame_hook(writer.hook)
+    vehicle = SilVehicle(scenario, seed=opt.seed, params=opt.params, conn=vconn, plant=plant)
+    end_us = int(round((scenario.release_s + scenario.duration_s) * 1e6))
+    wall0 = time.perf_counter()
+    try:
+        while vehicle.t_us < end_us:
+            vehicle.step()
+            if vehicle.steps % POLL_EVERY_STEPS == 0:
+                clock.set(vehicle.t_s)
+                if gcs is not None:
+                    if pump is not None:
+                        pump()
+                    vconn.poll(0.0)
+                    got = gcs.poll(0.0)
+                    if opt.on_poll is not None:
+                        opt.on_poll(vehicle, got)
+                elif opt.on_poll is not None:
+                    opt.on_poll(vehicle, [])
+                if opt.speed:
+                    lag = vehicle.t_s / opt.speed - (time.perf_counter() - wall0)
+                    if lag > 0:
+                        time.sleep(lag)
+        wall = time.perf_counter() - wall0
+        if gcs is not None:  # drain what is still in flight
+            clock.set(vehicle.t_s)
+            vconn.poll(0.0)
+            gcs.poll(0.05)
+        gcs_stats = gcs.stats.snapshot() if gcs is not None else None
+    finally:
+        for c in (gcs, vconn):
+            if c is not None:
+                c.close()
+        if writer is not None:
+            writer.close()
+    m = sim_metrics.compute(vehicle.trace, scenario.metrics,
+                            tvc_dt_s=TRACE_EVERY_STEPS * FAST_PERIOD_US * 1e-6)
+    sim_s = scenario.release_s + scenario.duration_s
+    result = {"scenario": scenario.name, "flight_software": "sil", "seed": opt.seed}
+    result.update(m)
+    result.update(real_time_factor=sim_s / wall if wall > 0 else None, wall_time_s=wall,
+                  sim_duration_s=sim_s)
+    return RunResult(result, vehicle, gcs_stats, opt.tlog_path)

@@ -1,0 +1,201 @@
+"""The SIL vehicle: :class:`Simulator` flown by the GNC mirror's :class:`FlightSoftware`.
+
+One :meth:`SilVehicle.step` is one fast-loop period (2 ms): the simulator advances two
+1 kHz physics steps, the newest IMU sample and any due ToF/GNSS/power sample are rounded
+to their wire precision (float32, 1e-7 deg) and stamped with the step time, exactly as a
+HIL_SENSOR would deliver them, the flight software runs, and its PWM goes back into the
+simulator. Scenario events (arm, modes, setpoints) are applied here on the simulation
+clock, so the flight never depends on packet timing.
+
+An airborne start (``start = "hover"``) holds the vehicle still at its trimmed hover for
+:data:`~groundstation.sim.scenarios.HOLD_S` so the AHRS converges and the pre-arm checks
+pass, like a vehicle released from a test stand; the scenario clock starts at release.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+from groundstation.gnc_mirror.enums import FlightMode, SetpointMask
+from groundstation.gnc_mirror.flight_software import FlightSoftware, Setpoint
+from groundstation.gnc_mirror.params import ParamTable
+from groundstation.gnc_mirror.quat import from_display_angles
+from groundstation.link.connection import Connection
+from groundstation.sim.aero import WindConfig
+from groundstation.sim.metrics import FlightTrace
+from groundstation.sim.scenarios import Event, Scenario
+from groundstation.sim.simulator import Effects, InitialState, SimConfig, Simulator
+from groundstation.vehicle import DEFAULT_VEHICLE, VehicleDescription
+
+from . import protocol as proto
+
+FAST_PERIOD_US = 2000
+TRACE_EVERY_STEPS = 5          # 100 Hz metric trace
+_MODES = {"attitude": FlightMode.ATTITUDE, "alt_hold": FlightMode.ALT_HOLD,
+          "pos_hold": FlightMode.POS_HOLD, "land": FlightMode.LAND}
+
+
+def sim_config(scenario: Scenario, seed: int, vehicle: VehicleDescription = DEFAULT_VEHICLE,
+               effects: Effects | None = None) -> SimConfig:
+    """The simulator configuration a scenario asks for (fault times shifted to sim time)."""
+    if scenario.start == "hover":
+        initial = InitialState.hover_at(scenario.alt_m, vehicle)
+    else:
+        initial = InitialState.on_pad(vehicle)
+    wind = (WindConfig.gusty(scenario.gust_max_m_s, scenario.steady_wind_enu_m_s)
+            if scenario.gust_max_m_s > 0 else WindConfig(steady_enu_m_s=scenario.steady_wind_enu_m_s))
+    shift = scenario.release_s
+    faults = [replace(f, start_s=f.start_s + shift,
+                      end_s=None if f.end_s is None else f.end_s + shift)
+              for f in scenario.faults]
+    return SimConfig(seed=seed, vehicle=vehicle, effects=effects or Effects(), wind=wind,
+                     initial=initial, faults=faults)
+
+
+class SilVehicle:
+    """Simulator + flight software (+ optional MAVLink protocol on ``conn``).
+
+    Parameters
+    ----------
+    scenario : what to fly (initial state, events, wind, faults).
+    seed : fixes every random draw of the run.
+    params : flight-software parameters (default table if None).
+    conn : vehicle-side :class:`Connection` (system 1/1); None flies without a link, with
+        the scenario standing in for the ground station (its heartbeat is implied).
+    vehicle : the nominal description the flight software is configured for.
+    plant : the simulated vehicle, if it differs (Monte-Carlo spreads); default ``vehicle``.
+    """
+
+    def __init__(self, scenario: Scenario, *, seed: int = 0, params: ParamTable | None = None,
+                 conn: Connection | None = None, vehicle: VehicleDescription = DEFAULT_VEHICLE,
+                 plant: VehicleDescription | None = None, effects: Effects | None = None
+                 ) -> None:
+        self.scenario = scenario
+        self.vehicle = vehicle
+        self.sim = Simulator(sim_config(scenario, seed, plant or vehicle, effects))
+        self.fs = FlightSoftware(params, vehicle)
+        self.conn = conn
+        self.protocol = proto.VehicleProtocol(conn, self.fs, lambda: self.sim.t_us) \
+            if conn is not None else None
+        self.release_us = int(round(scenario.release_s * 1e6))
+        self._held_body = self.sim.body if scenario.start == "hover" else None
+        self._events = sorted(((int(round((e.t_s + scenario.release_s) * 1e6)), i, e)
+                               for i, e in enumerate(scenario.events)), key=lambda x: x[:2])
+        if scenario.start == "hover":
+            r = self.release_us
+            self._events = [(r, -3, Event(0.0, "arm")),
+                            (r, -2, Event(0.0, "mode", mode=scenario.mode)),
+                            (r, -1, Event(0.0, "setpoint", setpoint={"alt_m": scenario.alt_m}))
+                            ] + self._events
+        self._next_event = 0
+        # the scenario's commanded setpoint, for truth-vs-setpoint metrics
+        self.cmd = {"roll_deg": 0.0, "pitch_deg": 0.0, "yaw_deg": 0.0,
+                    "alt_m": scenario.alt_m if scenario.start == "hover" else 0.0,
+                    "east_m": 0.0, "north_m": 0.0}
+        self.trace = FlightTrace()
+        self.steps = 0
+        self.event_log: list[tuple[float, str, bool, str]] = []
+        self._tvc_limit_rad = math.radians(vehicle.tvc_limit_deg) - math.radians(0.05)
+
+    # ------------------------------------------------------------------ time
+    @property
+    def t_s(self) -> float:
+        return self.sim.t_s
+
+    @property
+    def t_us(self) -> int:
+        return self.sim.t_us
+
+    @property
+    def held(self) -> bool:
+        return self._held_body is not None and self.sim.t_us < self.release_us
+
+    # ------------------------------------------------------------------ the loop
+    def step(self) -> None:
+        """One fast-loop period: physics, sensors, events, flight software, telemetry."""
+        sim, fs = self.sim, self.fs
+        sim.step(FAST_PERIOD_US // sim.dt_us)
+        if self.held:
+            sim.body = self._held_body  # on the test stand: truth stays at the trim point
+        now = sim.t_us
+        due = sim.sensors_due()
+        imu = proto.quantize_imu(due.imu[-1], now) if due.imu else None
+        tof = proto.quantize_tof(due.tof, now) if due.tof is not None else None
+        gnss = proto.quantize_gnss(due.gnss, now) if due.gnss is not None else None
+        power = proto.quantize_power(due.power, now) if due.power is not None else None
+        if self.protocol is None:
+            if now % 1_000_000 < FAST_PERIOD_US:
+                fs.on_gcs_heartbeat(now)  # no link: the scenario is the ground station
+        else:
+            self.protocol.link_enabled = not sim.link_dropped
+        self._apply_events(now)
+        pwm = fs.step(now, imu, tof, gnss, power)
+        if not self.held:
+            sim.set_actuators(pwm)
+        if self.protocol is not None:
+            self.protocol.telemetry(now, imu, tof, gnss, power)
+        elif fs.state.events:
+            fs.pop_events()
+        self.steps += 1
+        if self.steps % TRACE_EVERY_STEPS == 0 and not self.held:
+            self._record()
+
+    def run_until(self, t_s: float) -> None:
+        end_us = int(round(t_s * 1e6))
+        while self.sim.t_us < end_us:
+            self.step()
+
+    # ------------------------------------------------------------------ scenario events
+    def _apply_events(self, now_us: int) -> None:
+        evs = self._events
+        while self._next_event < len(evs) and evs[self._next_event][0] <= now_us:
+            event = evs[self._next_event][2]
+            self._next_event += 1
+            ok, reason = self._apply(event)
+            self.event_log.append((now_us * 1e-6, event.action, ok, reason))
+
+    def _apply(self, event) -> tuple[bool, str]:
+        fs = self.fs
+        if event.action == "arm":
+            return fs.arm()
+        if event.action == "disarm":
+            return fs.disarm()
+        if event.action == "kill":
+            fs.kill("kill by scenario")
+            return (True, "killed")
+        if event.action == "mode":
+            return fs.set_mode(_MODES[event.mode])
+        sp = dict(event.setpoint)
+        self.cmd.update({k: v for k, v in sp.items() if k in self.cmd})
+        mask = 0
+        if any(k in sp for k in ("roll_deg", "pitch_deg", "yaw_deg")):
+            mask |= SetpointMask.ATTITUDE_EULER
+        if "alt_m" in sp:
+            mask |= SetpointMask.ALTITUDE
+        if "east_m" in sp or "north_m" in sp:
+            mask |= SetpointMask.POSITION
+        if "throttle" in sp:
+            mask |= SetpointMask.THROTTLE
+        c = self.cmd
+        fs.set_setpoint(Setpoint.from_display(
+            math.radians(c["roll_deg"]), math.radians(c["pitch_deg"]),
+            math.radians(c["yaw_deg"]), alt_m=c["alt_m"], east_m=c["east_m"],
+            north_m=c["north_m"], throttle=float(sp.get("throttle", 0.0)), mask=int(mask)))
+        return (True, "setpoint")
+
+    # ------------------------------------------------------------------ metrics trace
+    def _record(self) -> None:
+        tr = self.sim.truth
+        c = self.cmd
+        q_sp = from_display_angles(math.radians(c["roll_deg"]), math.radians(c["pitch_deg"]),
+                                   math.radians(c["yaw_deg"]))
+        lim = self._tvc_limit_rad
+        self.trace.add(
+            tr.t_s - self.release_us * 1e-6, tr.q, q_sp, tr.pos_enu_m, tr.vel_enu_m_s,
+            tr.alt_m, c["alt_m"], (c["east_m"], c["north_m"]),
+            abs(tr.gimbal_pitch_rad) >= lim or abs(tr.gimbal_yaw_rad) >= lim,
+            tr.on_ground, tr.tipped_over)
+
+
+__all__ = ["SilVehicle", "sim_config", "FAST_PERIOD_US"]

@@ -1,0 +1,189 @@
+"""Flight metrics from the simulator's truth against the scenario's commanded setpoints.
+
+Definitions (issue 4, "Scenarios and metrics"):
+
+* errors are truth against setpoint, never the estimate; angles relative to upright
+  (VEHICLE.md display angles), attitude error ``2 acos |w(q_sp^-1 q)|``;
+* hover metrics exclude the first ``settle_exclude_s`` (2 s) after the hover starts;
+* step metrics: rise time 10-90 % of the step, settling into +-5 % of the step (and
+  staying there), overshoot relative to the step size;
+* ``position_drift_m``: largest horizontal distance from the hold point;
+* touchdown: the first ground contact after being airborne (speed and tilt at contact),
+  ``None`` when there was none.
+
+The trace is sampled by the runner (not necessarily every physics step); everything here
+is numpy over whole arrays, off the hot loop.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from groundstation.gnc_mirror import quat
+
+
+@dataclass
+class FlightTrace:
+    """Time series the runner records; append with :meth:`add`, then :meth:`arrays`."""
+
+    t_s: list[float] = field(default_factory=list)
+    q: list[tuple[float, float, float, float]] = field(default_factory=list)
+    q_sp: list[tuple[float, float, float, float]] = field(default_factory=list)
+    pos_enu_m: list[tuple[float, float, float]] = field(default_factory=list)
+    vel_enu_m_s: list[tuple[float, float, float]] = field(default_factory=list)
+    alt_m: list[float] = field(default_factory=list)
+    alt_sp_m: list[float] = field(default_factory=list)
+    hold_en_m: list[tuple[float, float]] = field(default_factory=list)
+    tvc_saturated: list[bool] = field(default_factory=list)
+    on_ground: list[bool] = field(default_factory=list)
+    tipped_over: list[bool] = field(default_factory=list)
+
+    def add(self, t_s, q, q_sp, pos_enu_m, vel_enu_m_s, alt_m, alt_sp_m, hold_en_m,
+            tvc_saturated, on_ground, tipped_over) -> None:
+        self.t_s.append(t_s)
+        self.q.append(q)
+        self.q_sp.append(q_sp)
+        self.pos_enu_m.append(pos_enu_m)
+        self.vel_enu_m_s.append(vel_enu_m_s)
+        self.alt_m.append(alt_m)
+        self.alt_sp_m.append(alt_sp_m)
+        self.hold_en_m.append(hold_en_m)
+        self.tvc_saturated.append(tvc_saturated)
+        self.on_ground.append(on_ground)
+        self.tipped_over.append(tipped_over)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {k: np.asarray(v, dtype=float) for k, v in self.__dict__.items()}
+
+
+@dataclass(frozen=True)
+class MetricSpec:
+    """What the scenario measures.
+
+    ``kind``: ``"hover"`` (error statistics after settling), ``"step"`` (response of
+    ``axis`` to a step at ``step_t_s`` of ``step_size``), ``"takeoff_land"``.
+    ``axis``: ``roll|pitch|yaw`` (display angle, rad) or ``alt`` (m).
+    """
+
+    kind: str = "hover"
+    axis: str = "pitch"
+    step_t_s: float = 0.0
+    step_size: float = 0.0
+    hover_start_s: float = 0.0
+    settle_exclude_s: float = 2.0
+
+
+_AXIS_INDEX = {"roll": 0, "pitch": 1, "yaw": 2}
+
+
+def attitude_error_deg(q: np.ndarray, q_sp: np.ndarray) -> np.ndarray:
+    """Per-sample attitude error (deg) between rows of q and q_sp, ``2 acos |w|``."""
+    w = (q_sp[:, 0] * q[:, 0] + q_sp[:, 1] * q[:, 1] + q_sp[:, 2] * q[:, 2]
+         + q_sp[:, 3] * q[:, 3])
+    return np.degrees(2.0 * np.arccos(np.clip(np.abs(w), 0.0, 1.0)))
+
+
+def display_angles_rad(q: np.ndarray) -> np.ndarray:
+    """Display (roll, pitch, yaw) per row, rad (VEHICLE.md: relative to upright)."""
+    return np.array([quat.display_angles(tuple(row)) for row in q])
+
+
+def tilt_deg(q: np.ndarray) -> np.ndarray:
+    """Angle between x_B and ENU up per row: acos of the z_E part of C(q) (1, 0, 0)."""
+    up_z = 2.0 * (q[:, 1] * q[:, 3] - q[:, 0] * q[:, 2])
+    return np.degrees(np.arccos(np.clip(up_z, -1.0, 1.0)))
+
+
+def step_response(t_s: np.ndarray, y: np.ndarray, step_t_s: float, y0: float,
+                  size: float) -> dict[str, float | None]:
+    """Rise time (10-90 %), settling time (+-5 %), overshoot (% of step) of ``y``."""
+    after = t_s >= step_t_s
+    t, yy = t_s[after] - step_t_s, (y[after] - y0) / size
+    if t.size == 0 or size == 0.0:
+        return {"rise_time_s": None, "settling_time_s": None, "overshoot_pct": None,
+                "steady_state_error": None}
+    i10 = np.argmax(yy >= 0.1) if np.any(yy >= 0.1) else None
+    i90 = np.argmax(yy >= 0.9) if np.any(yy >= 0.9) else None
+    rise = float(t[i90] - t[i10]) if i10 is not None and i90 is not None else None
+    outside = np.nonzero(np.abs(yy - 1.0) > 0.05)[0]
+    if outside.size == 0:
+        settling = 0.0
+    elif outside[-1] + 1 < t.size:
+        settling = float(t[outside[-1] + 1])
+    else:
+        settling = None  # never settled within the run
+    overshoot = max(0.0, float(np.max(yy) - 1.0) * 100.0)
+    tail = yy[t >= t[-1] - min(1.0, 0.2 * t[-1])]
+    return {"rise_time_s": rise, "settling_time_s": settling, "overshoot_pct": overshoot,
+            "steady_state_error": float(abs(1.0 - np.mean(tail)) * size)}
+
+
+def touchdown(arr: dict[str, np.ndarray]) -> tuple[float | None, float | None]:
+    """(speed m/s, tilt deg) at the first ground contact after being airborne."""
+    ground = arr["on_ground"] > 0.5
+    airborne = np.nonzero(~ground)[0]
+    if airborne.size == 0:
+        return None, None
+    later = np.nonzero(ground[airborne[0]:])[0]
+    if later.size == 0:
+        return None, None
+    i = airborne[0] + later[0]
+    j = max(i - 1, 0)  # the last airborne sample carries the impact velocity
+    speed = float(np.linalg.norm(arr["vel_enu_m_s"][j]))
+    return speed, float(tilt_deg(arr["q"][i:i + 1])[0])
+
+
+def compute(trace: FlightTrace, spec: MetricSpec, tvc_dt_s: float) -> dict:
+    """The issue's metric keys (plus a few more) for one flight."""
+    a = trace.arrays()
+    t = a["t_s"]
+    m: dict = dict.fromkeys((
+        "attitude_error_rms_deg", "attitude_error_max_deg", "altitude_error_rms_m",
+        "position_drift_m", "overshoot_pct", "rise_time_s", "settling_time_s",
+        "steady_state_error", "touchdown_speed_m_s", "touchdown_tilt_deg"))
+    if t.size == 0:
+        m.update(tvc_saturation_s=0.0, crashed=False, max_tilt_deg=None)
+        return m
+    window = t >= spec.hover_start_s + spec.settle_exclude_s
+    if spec.kind == "step":
+        window &= t < spec.step_t_s  # steady errors before the step; the step has its own
+    if not np.any(window):
+        window = np.ones_like(t, dtype=bool)
+    err = attitude_error_deg(a["q"][window], a["q_sp"][window])
+    m["attitude_error_rms_deg"] = float(np.sqrt(np.mean(err ** 2)))
+    m["attitude_error_max_deg"] = float(np.max(err))
+    airborne = window & (a["on_ground"] < 0.5)
+    if np.any(airborne):
+        alt_err = a["alt_m"][airborne] - a["alt_sp_m"][airborne]
+        m["altitude_error_rms_m"] = float(np.sqrt(np.mean(alt_err ** 2)))
+        d = a["pos_enu_m"][airborne, :2] - a["hold_en_m"][airborne]
+        m["position_drift_m"] = float(np.max(np.hypot(d[:, 0], d[:, 1])))
+    if spec.kind == "step":
+        if spec.axis == "alt":
+            y = a["alt_m"]
+        else:
+            y = display_angles_rad(a["q"])[:, _AXIS_INDEX[spec.axis]]
+        before = (t < spec.step_t_s) & (t >= spec.step_t_s - 0.5)
+        y0 = float(np.mean(y[before])) if np.any(before) else float(y[0])
+        m.update(step_response(t, y, spec.step_t_s, y0, spec.step_size))
+    speed, tilt = touchdown(a) if spec.kind == "takeoff_land" else (None, None)
+    m["touchdown_speed_m_s"], m["touchdown_tilt_deg"] = speed, tilt
+    tilts = tilt_deg(a["q"])
+    m["max_tilt_deg"] = float(np.max(tilts))
+    m["tvc_saturation_s"] = float(np.sum(a["tvc_saturated"] > 0.5) * tvc_dt_s)
+    hard_landing = speed is not None and speed > 2.0
+    m["crashed"] = bool(np.any(a["tipped_over"] > 0.5) or hard_landing
+                        or (spec.kind != "takeoff_land" and _hit_ground(a)))
+    return m
+
+
+def _hit_ground(a: dict[str, np.ndarray]) -> bool:
+    """An airborne-start flight that touches the ground has crashed."""
+    return bool(np.any(a["on_ground"] > 0.5) and a["on_ground"][0] < 0.5)
+
+
+def finite_or_none(x: float | None) -> float | None:
+    return None if x is None or not math.isfinite(x) else x
