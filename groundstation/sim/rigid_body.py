@@ -20,7 +20,24 @@ Two integrators live here, both on plain floats (the hot loop, ARCHITECTURE.md):
 :func:`rk4_step`
     Classic RK4 on the full 13-element state with the same held force and torque: the
     textbook baseline (``bench/sim_integrator.py`` and ``bench/sim_rtf.py`` measure
-    both; figures in the module docstring of ``bench/sim_integrator.py``).
+    both).
+
+Why :func:`step` (``bench/sim_integrator.py``, 1 kHz, 10 s torque-free tumble of the
+vehicle's inertia at (3, 2, 1) rad/s; one run, costs on the shared 2-core machine):
+
+==========================  ============  ==============  ==========  ===============
+integrator                  us/step       2 s fall error  dE/E        d|L_enu|/|L|
+==========================  ============  ==============  ==========  ===============
+:func:`step` (chosen)       2.3-3.4       1.6e-13 m       8.9e-14     6.3e-08
+semi-implicit Euler         1.4-2.3       9.8e-03 m       8.2e-02     4.3e-02
+full-state RK4              8.2-13.6      1.6e-13 m       8.5e-14     2.8e-12
+==========================  ============  ==============  ==========  ===============
+
+Semi-implicit Euler is 1.5x cheaper but loses 8 % of the rotational energy in 10 s at
+these rates (its axisymmetric coning is not energy-preserving); full RK4 is ~4x the cost
+for an attitude error we do not need (the exp-map + Magnus term keeps |L| to 6e-8 in
+10 s, the 1/12 coning term alone cut that 20x). Forces from contact, drag and actuators
+are held over the step either way, so full RK4's extra stages would re-use them.
 """
 
 from __future__ import annotations
@@ -61,9 +78,9 @@ def rotate_omega_rk4(wx: float, wy: float, wz: float, tx: float, ty: float, tz: 
                      ix: float, iy: float, iz: float, dt_s: float) -> Vec3:
     """One RK4 step of Euler's equations with a held torque; returns omega1 (rad/s).
 
-    Inlined for the hot loop: about 1.5 us here against ~0.4 us for explicit Euler,
-    and it keeps torque-free energy and angular momentum to ~1e-12 per second where
-    explicit Euler drifts by ~1e-4 (``bench/sim_integrator.py``).
+    Written out for the hot loop (plain floats, no tuples per stage); torque-free energy
+    stays to ~1e-14 relative over 10 s where explicit Euler loses 8 %
+    (``bench/sim_integrator.py``).
     """
     kyz, kzx, kxy = (iz - iy) / ix, (ix - iz) / iy, (iy - ix) / iz
     ax, ay, az = tx / ix, ty / iy, tz / iz

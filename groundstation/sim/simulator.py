@@ -209,6 +209,9 @@ class Simulator:
         self.dt_us = int(round(cfg.dt_s * 1e6))
         if abs(self.dt_us - cfg.dt_s * 1e6) > 1e-6 or self.dt_us <= 0:
             raise ValueError("dt_s must be a whole number of microseconds")
+        if self.dt_us * cfg.sensors.imu.rate_hz > 1e6 + 1e-6:
+            # each sensor samples at most once per step, at the step's end
+            raise ValueError("dt_s must not exceed the IMU sample period")
         self.t_us = 0
         self.mass_kg = v.mass_kg
         self.inertia = tuple(v.inertia_kg_m2)

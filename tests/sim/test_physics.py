@@ -130,3 +130,29 @@ def test_set_actuators_copies_its_input():
     sim.step(1)
     assert sim.main.throttle == pytest.approx(0.2)
     assert pwm(0.5).main_us == 1500.0
+
+
+def test_other_step_sizes_keep_sensor_rates_and_exact_fall():
+    eff = Effects().without("ground", "drag", "wind")
+    for dt in (0.0005, 0.001):
+        sim = Simulator(SimConfig(dt_s=dt, effects=eff, initial=InitialState(
+            pos_enu_m=(0.0, 0.0, 100.0))))
+        sim.run_for(1.0)
+        assert sim.t_us == 1_000_000
+        imu = sim.sensors_due().imu
+        assert len(imu) == 1000 and imu[-1].time_us == 1_000_000
+        assert sim.truth.pos_enu_m[2] == pytest.approx(100.0 - 0.5 * 9.80665, abs=1e-9)
+    for bad in (1.5e-7, 0.002):        # not whole microseconds; coarser than the IMU
+        with pytest.raises(ValueError):
+            Simulator(SimConfig(dt_s=bad))
+
+
+def test_sim_package_knows_no_mavlink():
+    import pathlib
+    import re
+    root = pathlib.Path(__file__).resolve().parents[2] / "groundstation" / "sim"
+    for name in ("rigid_body", "actuators", "battery", "aero", "ground", "sensors", "faults",
+                 "simulator"):
+        src = (root / f"{name}.py").read_text()
+        assert not re.search(r"^\s*(import|from)\s+(pymavlink|groundstation\.link)", src, re.M), \
+            name
