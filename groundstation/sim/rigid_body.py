@@ -109,10 +109,13 @@ def rotate_omega_rk4(wx: float, wy: float, wz: float, tx: float, ty: float, tz: 
 def quat_exp_step(q: Quat, rx: float, ry: float, rz: float) -> Quat:
     """``q (x) exp(r / 2)`` for a body rotation vector ``r`` (rad), normalised."""
     w, x, y, z = q
-    ang = math.sqrt(rx * rx + ry * ry + rz * rz)
-    if ang < 1e-9:
-        c, s = 1.0, 0.5
+    a2 = rx * rx + ry * ry + rz * rz
+    if a2 < 1e-4:
+        # |r| < 0.01 rad (10 rad/s at 1 kHz): Taylor series, next terms below 1e-16
+        c = 1.0 - a2 * (0.125 - a2 * (1.0 / 384.0))
+        s = 0.5 - a2 * (1.0 / 48.0 - a2 * (1.0 / 3840.0))
     else:
+        ang = math.sqrt(a2)
         c = math.cos(0.5 * ang)
         s = math.sin(0.5 * ang) / ang
     bx, by, bz = rx * s, ry * s, rz * s
