@@ -12,7 +12,9 @@ saved parameter files and logs can refer to a parameter forever.
 
 Usage::
 
-    python firmware/teensy/tools/gen_params.py [--out DIR] [--module groundstation.gnc_mirror.params]
+    python firmware/teensy/tools/gen_params.py [--out DIR] [--module MODULE]
+
+(``MODULE`` defaults to ``groundstation.gnc_mirror.params``.)
 
 Writes ``DIR/vtvl_params.h`` (default ``firmware/teensy/generated``) only when its text
 changes, so an unchanged table does not trigger a rebuild.

@@ -14,7 +14,8 @@ Import("env")  # noqa: F821  (provided by PlatformIO)
 FW_DIR = Path(env.subst("$PROJECT_DIR")).resolve()  # noqa: F821
 REPO_ROOT = FW_DIR.parents[1]
 venv_python = REPO_ROOT / ".venv" / "bin" / "python"
-python = os.environ.get("VTVL_PYTHON") or (str(venv_python) if venv_python.exists() else sys.executable)
+default_python = str(venv_python) if venv_python.exists() else sys.executable
+python = os.environ.get("VTVL_PYTHON") or default_python
 for script in ("gen_mavlink.py", "gen_params.py"):
     subprocess.run([python, str(FW_DIR / "tools" / script), "--out", str(FW_DIR / "generated")],
                    check=True, cwd=REPO_ROOT)

@@ -1,0 +1,42 @@
+"""Build the firmware's host targets once per test session (CMake, -j2, -Werror).
+
+The build and its generated headers go to a private temporary directory, so a test run
+never races another engineer's build in the ignored ``firmware/teensy/build/``.
+"""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+FW = REPO / "firmware" / "teensy"
+
+
+@dataclass(frozen=True)
+class FirmwareBuild:
+    build_dir: Path
+    generated_dir: Path
+
+    def exe(self, name: str) -> Path:
+        return self.build_dir / name
+
+
+@pytest.fixture(scope="session")
+def firmware_build(tmp_path_factory) -> FirmwareBuild:
+    if shutil.which("cmake") is None or shutil.which("g++") is None:
+        pytest.skip("cmake and g++ are needed for the firmware host build (.ci/run installs them)")
+    root = tmp_path_factory.mktemp("fw")
+    build, gen = root / "host", root / "generated"
+    configure = ["cmake", "-S", str(FW / "host"), "-B", str(build),
+                 f"-DVTVL_GENERATED_DIR={gen}", f"-DVTVL_PYTHON={sys.executable}"]
+    for cmd in (configure, ["cmake", "--build", str(build), "-j2"]):
+        proc = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True)
+        if proc.returncode != 0:
+            pytest.fail(f"{' '.join(cmd)} failed:\n{proc.stdout[-4000:]}\n{proc.stderr[-4000:]}")
+    return FirmwareBuild(build, gen)
