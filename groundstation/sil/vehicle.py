@@ -79,7 +79,7 @@ class SilVehicle:
         self.protocol = proto.VehicleProtocol(conn, self.fs, lambda: self.sim.t_us) \
             if conn is not None else None
         self.release_us = int(round(scenario.release_s * 1e6))
-        self._held_body = self.sim.body if scenario.start == "hover" else None
+        self._held_body = replace(self.sim.body) if scenario.start == "hover" else None
         self._events = sorted(((int(round((e.t_s + scenario.release_s) * 1e6)), i, e)
                                for i, e in enumerate(scenario.events)), key=lambda x: x[:2])
         if scenario.start == "hover":
@@ -88,6 +88,9 @@ class SilVehicle:
                             (r, -2, Event(0.0, "mode", mode=scenario.mode)),
                             (r, -1, Event(0.0, "setpoint", setpoint={"alt_m": scenario.alt_m}))
                             ] + self._events
+        # every flight starts with the rest calibration (gyro bias), as a user would run
+        # `vtvl calibrate` on the pad; arming waits for it (pre-arm checks)
+        self._events.insert(0, (0, -10, Event(0.0, "calibrate")))
         self._next_event = 0
         # the scenario's commanded setpoint, for truth-vs-setpoint metrics
         self.cmd = {"roll_deg": 0.0, "pitch_deg": 0.0, "yaw_deg": 0.0,
@@ -117,7 +120,7 @@ class SilVehicle:
         sim, fs = self.sim, self.fs
         sim.step(FAST_PERIOD_US // sim.dt_us)
         if self.held:
-            sim.body = self._held_body  # on the test stand: truth stays at the trim point
+            sim.body = replace(self._held_body)  # on the stand: truth stays at the trim point
         now = sim.t_us
         due = sim.sensors_due()
         imu = proto.quantize_imu(due.imu[-1], now) if due.imu else None
@@ -159,6 +162,8 @@ class SilVehicle:
         fs = self.fs
         if event.action == "arm":
             return fs.arm()
+        if event.action == "calibrate":
+            return fs.calibrate(gyro=True, level=False)
         if event.action == "disarm":
             return fs.disarm()
         if event.action == "kill":

@@ -36,7 +36,7 @@ from typing import Any
 from .faults import FAULT_KINDS, Fault
 from .metrics import MetricSpec
 
-ACTIONS = ("arm", "disarm", "kill", "mode", "setpoint")
+ACTIONS = ("arm", "disarm", "kill", "mode", "setpoint", "calibrate")
 SETPOINT_FIELDS = ("roll_deg", "pitch_deg", "yaw_deg", "alt_m", "east_m", "north_m",
                    "throttle")
 MODES = ("attitude", "alt_hold", "pos_hold", "land")
@@ -106,7 +106,7 @@ _TAKEOFF = Scenario(
     name="takeoff-hover-land",
     description="From the pad: climb to 1.0 m, hover 10 s, land; done within 40 s.",
     duration_s=30.0, start="pad", mode="pos_hold",
-    events=(Event(1.0, "arm"), Event(2.0, "mode", mode="pos_hold"),
+    events=(Event(1.5, "arm"), Event(2.0, "mode", mode="pos_hold"),
             Event(2.0, "setpoint", setpoint={"alt_m": 1.0}),
             Event(16.0, "mode", mode="land")),
     metrics=MetricSpec(kind="takeoff_land"),
