@@ -11,8 +11,8 @@ Layout (two owners, coordinate through this file):
 
 * baseline (estimation): :func:`time_madgwick_us`, :func:`time_mekf_us`,
   :func:`time_navigator_predict_us`;
-* fast-loop step (control / scheduler): :func:`time_fast_step_us` — replace its body
-  with the ``FlightSoftware.step`` timing; it returns ``None`` until then.
+* fast-loop step (control / scheduler): :func:`time_fast_step_us`, the whole
+  ``FlightSoftware.step`` armed in ATTITUDE mode.
 """
 
 from __future__ import annotations
@@ -99,12 +99,58 @@ def time_navigator_predict_us(iterations: int = 20000, repeats: int = 5) -> floa
 # --------------------------------------------------------------------------------------
 # Fast-loop step timing: owned by the control/scheduler side (FlightSoftware.step).
 # --------------------------------------------------------------------------------------
-def time_fast_step_us(iterations: int = 20000, repeats: int = 5) -> float | None:
-    """One full 500 Hz ``FlightSoftware.step`` (AHRS, control, mixer, failsafes), us.
+def make_flying_flight_software():
+    """A :class:`FlightSoftware` booted at rest, armed and in ATTITUDE mode at hover."""
+    from groundstation.gnc_mirror.enums import FlightMode
+    from groundstation.gnc_mirror.flight_software import FlightSoftware, Setpoint
+    from groundstation.gnc_mirror.types import ImuSample, PowerSample
 
-    Placeholder: returns ``None`` until the scheduler exists; replace this body.
+    # The bench's open-loop samples are not one consistent attitude history (their gyro
+    # mean drifts the estimate by tens of degrees over the run): lift the tilt limit so
+    # the tilt failsafe, still evaluated every step, does not switch the path timed.
+    fs = FlightSoftware({"FS_TILT_MAX": math.pi})
+    t = 0
+    for _ in range(400):
+        t += 2000
+        fs.on_gcs_heartbeat(t)
+        fs.step(t, ImuSample(t, (0.0, 0.0, 0.0), (9.80665, 0.0, 0.0)),
+                power=PowerSample(t, 32.0, 1.0))
+    ok, reason = fs.arm()
+    if not ok:
+        raise RuntimeError(reason)
+    fs.set_setpoint(Setpoint(throttle=fs.params["HOVER_THR"], mask=16))
+    fs.set_mode(FlightMode.ATTITUDE)
+    return fs, t
+
+
+def time_fast_step_us(iterations: int = 20000, repeats: int = 5) -> float | None:
+    """One full 500 Hz ``FlightSoftware.step`` (pre-filter, AHRS, navigation predict,
+    attitude control, mixer, failsafes; the slow loop every 10th call), us per call.
+
+    Armed in ATTITUDE mode, so the control and mixing paths run; the heartbeat comes
+    every 0.5 s (outside the timed call, as the link would deliver it).
     """
-    return None
+    from groundstation.gnc_mirror.types import ImuSample
+
+    fs, t0 = make_flying_flight_software()
+    imus = [ImuSample(0, g, a) for g, a in _samples()]
+    m = len(imus) - 1
+    step = fs.step
+    clock = [t0]
+
+    def call(i: int) -> None:
+        t = clock[0] + 2000
+        clock[0] = t
+        imu = imus[i & m]
+        imu.time_us = t
+        if i % 250 == 0:
+            fs.on_gcs_heartbeat(t)
+        step(t, imu)
+
+    us = min_mean_us(call, iterations, repeats)
+    if fs.state.mode != 2:   # FlightMode.ATTITUDE: a failsafe would time the wrong path
+        raise RuntimeError(f"bench left ATTITUDE mode: {fs.state.mode!r}")
+    return us
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -164,8 +164,11 @@ _E_IMU = int(EstimatorFlags.IMU_HEALTHY)
 _E_CONV = int(EstimatorFlags.AHRS_CONVERGED)
 
 
-def _finite3(v) -> bool:
-    return math.isfinite(v[0]) and math.isfinite(v[1]) and math.isfinite(v[2])
+def _finite_imu(imu: ImuSample) -> bool:
+    g, a = imu.gyro_rad_s, imu.accel_m_s2
+    # x - x is 0.0 for finite x, NaN for NaN and +-inf
+    return (g[0] - g[0]) + (g[1] - g[1]) + (g[2] - g[2]) + (a[0] - a[0]) + (a[1] - a[1]) \
+        + (a[2] - a[2]) == 0.0
 
 
 class FlightSoftware:
@@ -427,7 +430,7 @@ class FlightSoftware:
         dt = self._dt_s
 
         # 1-2. read IMU -> pre-filter -> AHRS -> navigation predict
-        if imu is not None and _finite3(imu.gyro_rad_s) and _finite3(imu.accel_m_s2):
+        if imu is not None and _finite_imu(imu):
             prev = self._prev_imu_sample_us
             dt_imu = (imu.time_us - prev) * 1e-6 if prev is not None else dt
             if not 0.0 < dt_imu <= 0.05:
@@ -466,9 +469,7 @@ class FlightSoftware:
         # 4-5. control and mixing
         mode = st.mode
         if self._flying:
-            att = self.attitude
-            att.set_roll_limits(*self.mixer.roll_limits(st.thrust_sp))
-            u, st.attitude = att.update(st.q, st.q_sp, st.rates_body_rad_s, dt)
+            u, st.attitude = self.attitude.update(st.q, st.q_sp, st.rates_body_rad_s, dt)
             out = self.mixer.mix(u[0], u[1], u[2], st.thrust_sp)
         elif mode == FlightMode.ARMED_IDLE:
             out = self.mixer.idle()
@@ -619,6 +620,8 @@ class FlightSoftware:
         else:
             st.q_sp = sp.q
             st.thrust_sp = 0.0
+        # the roll fans' reachable range follows the thrust (one-directional authority)
+        self.attitude.set_roll_limits(*self.mixer.roll_limits(st.thrust_sp))
 
     def _touchdown(self, now_us: int) -> None:
         st = self.state

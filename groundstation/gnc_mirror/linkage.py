@@ -67,6 +67,15 @@ def _wrap_rad(a: float) -> float:
     return math.atan2(math.sin(a), math.cos(a))
 
 
+def _wrap_fast(a: float) -> float:
+    """Wrap into (-pi, pi] for angles within one turn of it (atan2 results and offsets)."""
+    if a > math.pi:
+        return a - 2.0 * math.pi
+    if a <= -math.pi:
+        return a + 2.0 * math.pi
+    return a
+
+
 def rocker_angle_rad(crank_rad: float, geom: LinkageGeometry, branch: int = 1,
                      coupler_mm: float | None = None) -> float:
     """Forward kinematics: absolute rocker angle ``theta`` (rad) for crank angle ``phi``.
@@ -187,11 +196,11 @@ class Linkage:
 
     def gimbal_from_servo_rad(self, servo_rad: float) -> float:
         """Gimbal deflection (rad) from neutral for a servo angle (rad) from centre."""
-        return _wrap_rad(self._theta_abs(self._phi0 + servo_rad) - self._theta_c)
+        return _wrap_fast(self._theta_abs(self._phi0 + servo_rad) - self._theta_c)
 
     def servo_from_gimbal_rad(self, gimbal_rad: float) -> float:
         """Exact inverse of :meth:`gimbal_from_servo_rad`: servo angle (rad) from centre."""
-        return _wrap_rad(self._phi_abs(self._theta_c + gimbal_rad) - self._phi0)
+        return _wrap_fast(self._phi_abs(self._theta_c + gimbal_rad) - self._phi0)
 
 
 @lru_cache(maxsize=16)

@@ -31,7 +31,6 @@ from dataclasses import dataclass, field
 from groundstation.vehicle import DEFAULT_VEHICLE, VehicleDescription, throttle_for_thrust
 
 from .enums import Saturation
-from .gimbal import gimbal_for_torque
 from .linkage import linkage_for
 from .types import ActuatorPwm
 
@@ -80,6 +79,7 @@ class Mixer:
         self.trim_pitch_us, self.trim_yaw_us = p["TVC_P_TRIM_US"], p["TVC_Y_TRIM_US"]
         self.servo_min_us, self.servo_max_us = p["SERVO_MIN_US"], p["SERVO_MAX_US"]
         self.curve_k = p["THR_CURVE_K"]
+        self._memo_thrust, self._memo_throttle = -1.0, 0.0
         self.thr_max = p["THR_MAX"]
         self.idle_thrust = p["MOT_IDLE"]
         self.roll_scale = p["ROLL_MIX_SCALE"]
@@ -136,8 +136,12 @@ class Mixer:
             u_yaw, sat = 1.0, sat | _S_TVC_Y
         elif u_yaw < -1.0:
             u_yaw, sat = -1.0, sat | _S_TVC_Y
+        # gimbal_for_torque(u_pitch S, u_yaw S, thrust 1, lever 1) inlined (500 Hz path;
+        # test_mixer checks they agree): |u_yaw S| <= sin(TVC_MAX) needs no clamp.
         s = self.tvc_sin
-        g_pitch, g_yaw = gimbal_for_torque(u_pitch * s, u_yaw * s, 1.0, 1.0)
+        g_yaw = math.asin(-u_yaw * s)
+        sp = -u_pitch * s / math.cos(g_yaw)
+        g_pitch = math.asin(sp if -1.0 <= sp <= 1.0 else (1.0 if sp > 0.0 else -1.0))
         lim = self.tvc_max_rad
         if g_pitch > lim:
             g_pitch, sat = lim, sat | _S_TVC_P
@@ -166,7 +170,11 @@ class Mixer:
             t, sat = self.thr_max, sat | _S_MAIN
         elif t <= 0.0:
             t, sat = 0.0, sat | _S_MAIN
-        thr = throttle_for_thrust(t, self.curve_k)
+        if t == self._memo_thrust:      # the thrust setpoint changes at the slow rate
+            thr = self._memo_throttle
+        else:
+            thr = throttle_for_thrust(t, self.curve_k)
+            self._memo_thrust, self._memo_throttle = t, thr
 
         # --- roll fans: same command to both, around the reaction-torque bias
         f = self.roll_bias_for(t) + self.spin_sign * self.roll_scale * (

@@ -103,9 +103,11 @@ class Pid:
     def update(self, setpoint: float, measurement: float, dt_s: float, ff: float = 0.0,
                measurement_rate: float | None = None) -> tuple[float, PidInfo]:
         """One step: returns ``(output, info)`` (module docstring for the algorithm)."""
-        rate_ok = measurement_rate is None or math.isfinite(measurement_rate)
-        if not (math.isfinite(setpoint) and math.isfinite(measurement) and math.isfinite(ff)
-                and rate_ok and dt_s > 0.0 and math.isfinite(dt_s)):
+        # x - x is 0.0 for every finite x and NaN for NaN and +-inf: one test for all
+        fin = (setpoint - setpoint) + (measurement - measurement) + (ff - ff) + (dt_s - dt_s)
+        if measurement_rate is not None:
+            fin += measurement_rate - measurement_rate
+        if not (fin == 0.0 and dt_s > 0.0):
             return self.output, PidInfo(setpoint, measurement, 0.0, 0.0, self.integral, 0.0,
                                         0.0, self.output, False, False)
         error = setpoint - measurement
@@ -131,26 +133,30 @@ class Pid:
 
         i = self.integral
         unsat = p + i + d + ff
-        if unsat > self.out_max:
-            out = self.out_max
-        elif unsat < self.out_min:
-            out = self.out_min
+        hi, lo = self.out_max, self.out_min
+        di = self.ki * error * dt_s
+        if unsat > hi:
+            out = hi
+            saturated = True
+            integrate = di < 0.0        # only if it moves the output back from the clamp
+        elif unsat < lo:
+            out = lo
+            saturated = True
+            integrate = di > 0.0
         else:
             out = unsat
-        saturated = out != unsat
-
-        di = self.ki * error * dt_s
-        if not saturated or (unsat > self.out_max and di < 0.0) or \
-                (unsat < self.out_min and di > 0.0):
+            saturated = False
+            integrate = True
+        if integrate:
             i += di
-            if i > self.i_max:
-                i = self.i_max
-            elif i < -self.i_max:
-                i = -self.i_max
+            i_max = self.i_max
+            if i > i_max:
+                i = i_max
+            elif i < -i_max:
+                i = -i_max
             self.integral = i
 
         self.prev_measurement = measurement
         self.initialised = True
         self.output = out
-        return out, PidInfo(setpoint, measurement, error, p, self.integral, d, ff, out,
-                            saturated, True)
+        return out, PidInfo(setpoint, measurement, error, p, i, d, ff, out, saturated, True)

@@ -52,6 +52,18 @@ def test_round_trip_through_the_linkage_gives_the_commanded_torque(u_p, u_y):
     assert tz == pytest.approx(u_y * full, rel=1e-9, abs=1e-9)
 
 
+def test_inlined_inverse_agrees_with_the_shared_convention():
+    from groundstation.gnc_mirror.gimbal import gimbal_for_torque
+    mix = Mixer(P)
+    s = math.sin(P["TVC_MAX"])
+    for u_p, u_y in ((0.3, -0.2), (-0.9, 0.6), (0.0, 1.0), (1.0, 0.0), (0.7, 0.7)):
+        out = mix.mix(0.0, u_p, u_y, 0.5)
+        g_p, g_y = gimbal_for_torque(u_p * s, u_y * s, 1.0, 1.0)
+        lim = P["TVC_MAX"]
+        assert out.gimbal_pitch_rad == pytest.approx(max(-lim, min(lim, g_p)), abs=1e-12)
+        assert out.gimbal_yaw_rad == pytest.approx(max(-lim, min(lim, g_y)), abs=1e-12)
+
+
 def test_gimbal_limit_and_saturation_flags():
     mix = Mixer(P)
     out = mix.mix(0.0, 3.0, -3.0, 0.5)
