@@ -108,7 +108,7 @@ def part_b(repeats: int) -> dict | None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--flight-s", type=float, default=10.0)
-    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--repeats", type=int, default=5)
     a = ap.parse_args()
 
     rk4 = _best(lambda: bare_step_us(rk4_step), a.repeats)
