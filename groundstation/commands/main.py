@@ -41,6 +41,9 @@ app.add_typer(params_app, name="params")
 from groundstation.commands.sim_cmd import sim_app  # noqa: E402
 
 app.add_typer(sim_app, name="sim")
+from groundstation.commands.vehicle_cmd import vehicle_app  # noqa: E402
+
+app.add_typer(vehicle_app, name="vehicle")
 
 
 def main() -> None:  # pragma: no cover - console entry

@@ -1,0 +1,95 @@
+"""Run only the SIL vehicle on a transport, for any MAVLink ground station to connect to.
+
+The vehicle stands on the pad (or flies a scenario) paced at real time or ``speed`` times
+it; its connection's clock follows the simulation, so heartbeats and failsafe timers count
+simulated seconds. Used by ``vtvl vehicle sil --listen URL`` and by tests that drive a
+live vehicle from another thread.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass
+
+from groundstation.gnc_mirror.params import ParamTable
+from groundstation.link.clock import SimClock
+from groundstation.link.connection import Connection
+from groundstation.sim.metrics import MetricSpec
+from groundstation.sim.scenarios import Scenario
+
+from .vehicle import SilVehicle
+
+#: standing on the pad, waiting for a ground station's commands
+PAD = Scenario(name="pad", description="On the pad, waiting for commands.",
+               duration_s=float("inf"), start="pad", metrics=MetricSpec(kind="takeoff_land"))
+
+
+@dataclass
+class ServeOptions:
+    speed: float = 1.0            # times real time; must be > 0 (a GCS talks in wall time)
+    seed: int = 0
+    duration_s: float | None = None   # None: until stopped
+    params: ParamTable | None = None
+    poll_every_steps: int = 2     # service the link every 4 ms of simulated time
+
+
+class ServedVehicle:
+    """A SIL vehicle answering on ``url``; :meth:`run` blocks, :meth:`start` threads it."""
+
+    def __init__(self, url: str, scenario: Scenario = PAD,
+                 options: ServeOptions | None = None) -> None:
+        self.options = opt = options or ServeOptions()
+        if not opt.speed > 0:
+            raise ValueError("speed must be positive")
+        self.clock = SimClock(0.0)
+        self.conn = Connection(url, system_id=1, component_id=1, clock=self.clock,
+                               gcs_heartbeat=False)
+        self.vehicle = SilVehicle(scenario, seed=opt.seed, params=opt.params, conn=self.conn)
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self.error: BaseException | None = None
+
+    def run(self) -> None:
+        opt, v = self.options, self.vehicle
+        end_s = opt.duration_s if opt.duration_s is not None else float("inf")
+        wall0 = time.perf_counter()
+        try:
+            while not self._stop.is_set() and v.t_s < end_s:
+                v.step()
+                if v.steps % opt.poll_every_steps == 0:
+                    self.clock.set(v.t_s)
+                    self.conn.poll(0.0)
+                    lag = v.t_s / opt.speed - (time.perf_counter() - wall0)
+                    if lag > 0:
+                        time.sleep(lag)
+        except BaseException as exc:  # surfaced to the thread's owner, never swallowed
+            self.error = exc
+            raise
+        finally:
+            self.conn.close()
+
+    def start(self) -> ServedVehicle:
+        self._thread = threading.Thread(target=self._run_quietly, name="sil-vehicle",
+                                        daemon=True)
+        self._thread.start()
+        return self
+
+    def _run_quietly(self) -> None:
+        try:
+            self.run()
+        except BaseException:  # noqa: BLE001 - kept in self.error for the owner
+            pass
+
+    def stop(self, timeout_s: float = 5.0) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout_s)
+        if self.error is not None:
+            raise self.error
+
+    def __enter__(self) -> ServedVehicle:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
