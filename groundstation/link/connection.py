@@ -14,9 +14,10 @@ deadlines) reads the session clock, so a simulation running at 20x real time dri
 from __future__ import annotations
 
 import collections
+import contextlib
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
 from groundstation import dialect
@@ -32,6 +33,8 @@ from groundstation.link.urls import LinkUrl, parse_url
 MSG_ID_HEARTBEAT = 0
 MSG_ID_TIMESYNC = 111
 POLL_SLICE_S = 0.02  # wall-time slice of one poll inside wait_for
+#: largest write of :meth:`Connection.batched` (under a 1500-byte Ethernet MTU with headers)
+BATCH_MAX_BYTES = 1400
 TIMESYNC_PENDING = 16  # outstanding TIMESYNC requests remembered for RTT matching
 
 FrameHook = Callable[[str, bytes, int], None]
@@ -131,6 +134,7 @@ class Connection:
         self._frame_hooks: list[FrameHook] = []
         self._timesync_sent_ns: collections.deque[int] = collections.deque(maxlen=TIMESYNC_PENDING)
         self._send_lock = threading.Lock()
+        self._batch: list[bytes] | None = None
         self._parser = FrameParser(self.mav, self.module.mavlink_map, self.stats)
         self.closed = False
         self.events: list[LinkEvent] = []  # every event so far, newest last
@@ -189,6 +193,8 @@ class Connection:
 
     def add_frame_hook(self, fn: FrameHook) -> Unsubscribe:
         """``fn(direction, raw_frame, time_us)`` for each frame received ("rx") or sent ("tx").
+
+        A frame the transport dropped (``write`` returned False) is not "tx".
 
         ``time_us`` is the clock's Unix time [us] (the tlog stamp). SETUP_SIGNING frames
         (they carry the key) never reach a hook; use :func:`framing.frame_msgid` to look
@@ -272,15 +278,54 @@ class Connection:
         if item in items:
             items.remove(item)
 
+    @contextlib.contextmanager
+    def batched(self) -> Iterator[None]:
+        """Collect the frames sent inside the block and write them together.
+
+        One write (one UDP datagram of at most :data:`BATCH_MAX_BYTES`) carries several
+        frames: a vehicle streaming a step's telemetry makes one syscall instead of one
+        per message. MAVLink parsers take any number of frames per datagram.
+        """
+        if self._batch is not None:  # nested: the outer block writes
+            yield
+            return
+        self._batch = []
+        try:
+            yield
+        finally:
+            frames, self._batch = self._batch, None
+            chunk: list[bytes] = []
+            size = 0
+            for frame in frames:
+                if chunk and size + len(frame) > BATCH_MAX_BYTES:
+                    self._write_chunk(chunk)
+                    chunk, size = [], 0
+                chunk.append(frame)
+                size += len(frame)
+            if chunk:
+                self._write_chunk(chunk)
+
     def _write_frame(self, frame: bytes) -> None:
-        msg_id = frame_msgid(frame)
-        self.transport.write(frame)
-        self.stats.count_tx(msg_id, len(frame))
-        self.stats.tx_dropped_bytes = self.transport.tx_dropped_bytes
-        if self._frame_hooks and msg_id != MSG_ID_SETUP_SIGNING:
+        if self._batch is not None:
+            self._batch.append(frame)
+            return
+        self._write_chunk((frame,))
+
+    def _write_chunk(self, frames: Sequence[bytes]) -> None:
+        data = frames[0] if len(frames) == 1 else b"".join(frames)
+        written = self.transport.write(data)
+        stats = self.stats
+        for frame in frames:
+            stats.count_tx(frame_msgid(frame), len(frame))
+        stats.tx_dropped_bytes = self.transport.tx_dropped_bytes
+        # a frame the transport dropped (port unplugged, no peer yet) never left: a log
+        # that recorded it would hide the outage
+        if written and self._frame_hooks:
             t_us = self.clock.unix_time_us()
-            for hook in list(self._frame_hooks):
-                hook("tx", frame, t_us)
+            for frame in frames:
+                if frame_msgid(frame) != MSG_ID_SETUP_SIGNING:
+                    for hook in list(self._frame_hooks):
+                        hook("tx", frame, t_us)
 
     def _dispatch(self, msgs: list[Any], now_s: float) -> None:
         hooks = self._frame_hooks

@@ -82,6 +82,10 @@ class LinkFaultSpec:
         Line rate [bit/s] at 10 bits per byte; 0 means unthrottled.
     queue_bytes:
         Bytes that may wait for a throttled line (0: unbounded).
+    chunk_bytes:
+        Split every unit into pieces of at most this many bytes before the other faults
+        (0: as read). On a byte stream, ``loss`` then drops runs of bytes, like a UART
+        that loses bytes mid-frame.
     seed:
         Seed of the random draws.
     dir:
@@ -96,6 +100,7 @@ class LinkFaultSpec:
     cut: tuple[tuple[float, float], ...] = ()
     baud: int = 0
     queue_bytes: int = 0
+    chunk_bytes: int = 0
     seed: int = 0
     dir: str = "both"
 
@@ -110,7 +115,7 @@ class LinkFaultSpec:
             start_s, end_s = window
             if not (math.isfinite(start_s) and math.isfinite(end_s) and 0 <= start_s < end_s):
                 raise ValueError(f"link fault cut={start_s:g}-{end_s:g}: expected 0 <= START < END")
-        for name in ("baud", "queue_bytes"):
+        for name in ("baud", "queue_bytes", "chunk_bytes"):
             value = getattr(self, name)
             if not (isinstance(value, int) and value >= 0):
                 raise ValueError(f"link fault {name}={value!r}: expected an integer >= 0")
@@ -146,7 +151,7 @@ class LinkFaultSpec:
 
 
 _FLOAT_KEYS = ("loss", "ber", "delay_ms", "dup", "reorder")
-_INT_KEYS = ("baud", "queue_bytes", "seed")
+_INT_KEYS = ("baud", "queue_bytes", "chunk_bytes", "seed")
 SPEC_KEYS = (*_FLOAT_KEYS, "cut", *_INT_KEYS, "dir")
 
 
@@ -172,7 +177,8 @@ def parse_link_faults(text: str) -> LinkFaultSpec:
     """Parse ``"loss=0.3,ber=1e-4,delay_ms=50,dup=0.01,cut=10-15,baud=57600,seed=1"``.
 
     Keys: ``loss``, ``ber``, ``delay_ms``, ``dup``, ``reorder`` (numbers), ``cut``
-    (``START-END`` session seconds; may repeat), ``baud``, ``queue_bytes``, ``seed``
+    (``START-END`` session seconds; may repeat), ``baud``, ``queue_bytes``,
+    ``chunk_bytes``, ``seed``
     (integers), ``dir`` (``both`` | ``up`` | ``down``). An empty text is no fault.
 
     Raises
@@ -282,6 +288,14 @@ class FaultChannel:
 
     def push(self, data: bytes, now_s: float) -> None:
         """Take one unit that arrived at session time ``now_s`` [s]."""
+        step = self.spec.chunk_bytes
+        if step and len(data) > step:
+            for i in range(0, len(data), step):
+                self._push_one(data[i:i + step], now_s)
+        else:
+            self._push_one(data, now_s)
+
+    def _push_one(self, data: bytes, now_s: float) -> None:
         spec, c, rng = self.spec, self.counters, self._rng
         c.units_in += 1
         c.bytes_in += len(data)
