@@ -1,0 +1,167 @@
+"""The dashboard's layout (Rerun blueprint) and its static styling, in one place.
+
+:func:`build_blueprint` arranges the views over the entity paths of :mod:`.paths`;
+:func:`log_static` logs, once per recording and as static data, what never changes:
+series names and colours, the scene's axes, the ground, the vehicle body (a cylinder
+1.2 m x 0.18 m along x_B with the CG 0.45 m above its bottom), its ghost for the
+simulator's truth, and arrow colours. Time-varying data then carries only values.
+"""
+
+from __future__ import annotations
+
+import rerun as rr
+import rerun.blueprint as rrb
+
+from groundstation.dashboard import paths as P
+from groundstation.vehicle import DEFAULT_VEHICLE, VehicleDescription
+
+# Colours by source: the same meaning in every plot.
+ESTIMATE = (31, 119, 180)
+SETPOINT = (255, 127, 14)
+TRUTH = (44, 160, 44)
+MEASURED = (148, 103, 189)
+DERIVED = (214, 39, 40)
+GREY = (140, 140, 140)
+XYZ = [(214, 39, 40), (44, 160, 44), (31, 119, 180)]
+FIVE = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189)]
+
+_SOURCE_COLOUR = {"estimate": ESTIMATE, "setpoint": SETPOINT, "truth": TRUTH,
+                  "tof": MEASURED, "gnss": MEASURED, "commanded": SETPOINT,
+                  "servo": MEASURED, "gimbal": ESTIMATE}
+
+#: Rotation taking a Cylinders3D's own axis (z) onto x_B: +90 deg about y, (x, y, z, w).
+_Z_TO_X_XYZW = (0.0, 0.7071067811865476, 0.0, 0.7071067811865476)
+
+
+def series_styles(servo_channels: list[int] | None = None
+                  ) -> dict[str, tuple[list[str], list[tuple[int, int, int]]]]:
+    """entity path -> (series names, colours) for every time series the dashboard has."""
+    s: dict[str, tuple[list[str], list[tuple[int, int, int]]]] = {}
+    for axis in P.AXES:
+        for src in ("estimate", "setpoint", "truth"):
+            s[P.attitude(axis, src)] = ([f"{axis} {src} (deg)"], [_SOURCE_COLOUR[src]])
+    for axis in P.RATE_AXES:
+        for src in ("estimate", "setpoint", "truth"):
+            s[P.body_rate(axis, src)] = ([f"{axis} {src} (deg/s)"], [_SOURCE_COLOUR[src]])
+    for axis in ("pitch", "yaw"):
+        for src in P.TVC_SOURCES:
+            s[P.tvc(axis, src)] = ([f"TVC {axis} {src} (deg)"],
+                                   [_SOURCE_COLOUR.get(src, TRUTH)])
+    s[P.THROTTLE] = (["main", "roll left", "roll right"], FIVE[:3])
+    s[P.PWM] = (["main (us)", "TVC pitch (us)", "TVC yaw (us)", "roll left (us)",
+                 "roll right (us)"], FIVE)
+    chans = servo_channels or list(range(1, 17))
+    s[P.SERVO_OUTPUTS] = ([f"servo {c} (us)" for c in chans],
+                          [FIVE[i % 5] for i in range(len(chans))])
+    s[P.THRUST_TRUTH] = (["main truth (N)", "roll left truth (N)", "roll right truth (N)"],
+                         FIVE[:3])
+    for src in ("tof", "estimate", "setpoint", "truth"):
+        s[P.altitude(src)] = ([f"altitude {src} (m)"], [_SOURCE_COLOUR[src]])
+    s[P.TOF_RANGE] = (["ToF slant range (m)"], [GREY])
+    for src in ("estimate", "setpoint", "truth"):
+        s[P.position(src)] = ([f"east {src} (m)", f"north {src} (m)", f"up {src} (m)"], XYZ)
+    s[P.position("gnss")] = (["east GNSS (m)", "north GNSS (m)"], XYZ[:2])
+    for axis, loop in P.PID_LOOPS:
+        s[P.pid(axis, loop)] = ([f"{axis} {loop} {t}" for t in ("P", "I", "D", "FF", "out")],
+                                FIVE)
+    s[P.IMU_GYRO] = (["gyro x (deg/s)", "gyro y (deg/s)", "gyro z (deg/s)"], XYZ)
+    s[P.IMU_ACCEL] = (["accel x (m/s2)", "accel y (m/s2)", "accel z (m/s2)"], XYZ)
+    s[P.BATTERY_VOLTAGE] = (["battery (V)"], [ESTIMATE])
+    s[P.BATTERY_VOLTAGE_TRUTH] = (["battery truth (V)"], [TRUTH])
+    s[P.BATTERY_CURRENT] = (["current (A)"], [DERIVED])
+    s[P.LINK_RATE] = (["received (msg/s)"], [ESTIMATE])
+    s[P.LINK_LOSS] = (["sequence loss (%)"], [DERIVED])
+    s[P.LINK_LATENCY] = (["latency (ms)"], [MEASURED])
+    s[P.MIRROR_ATTITUDE] = (["mirror attitude divergence (deg)"], [DERIVED])
+    s[P.MIRROR_PWM] = (["mirror PWM divergence (us)"], [MEASURED])
+    s[P.FLIGHT_MODE] = (["flight mode"], [ESTIMATE])
+    s[P.ARMED] = (["armed"], [DERIVED])
+    return s
+
+
+def log_static(rec: rr.RecordingStream, vehicle: VehicleDescription = DEFAULT_VEHICLE, *,
+               servo_channels: list[int] | None = None) -> None:
+    """Log the styling and fixed scene once, as static data."""
+    for path, (names, colours) in series_styles(servo_channels).items():
+        rec.log(path, rr.SeriesLines(names=names, colors=colours, widths=[1.5] * len(names)),
+                static=True)
+    rec.log(P.WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    rec.log(P.GROUND, rr.Boxes3D(centers=[[0.0, 0.0, -0.01]], half_sizes=[[4.0, 4.0, 0.01]],
+                                 colors=[(90, 110, 90)], fill_mode="solid"), static=True)
+    body = dict(lengths=[vehicle.length_m], radii=[0.5 * vehicle.diameter_m],
+                centers=[[0.5 * vehicle.length_m - vehicle.cg_above_bottom_m, 0.0, 0.0]],
+                quaternions=[rr.Quaternion(xyzw=_Z_TO_X_XYZW)])
+    rec.log(P.VEHICLE_BODY, rr.Cylinders3D(**body, colors=[(220, 220, 230)],
+                                           fill_mode="solid"), static=True)
+    rec.log(P.VEHICLE_AXES, rr.Arrows3D(vectors=[[0.4, 0, 0], [0, 0.25, 0], [0, 0, 0.25]],
+                                        colors=XYZ, radii=0.008,
+                                        labels=["x_B (nose)", "y_B", "z_B"],
+                                        show_labels=False), static=True)
+    rec.log(P.TRUTH_BODY, rr.Cylinders3D(**body, colors=[(44, 160, 44, 160)],
+                                         fill_mode="majorwireframe",
+                                         labels=["truth"], show_labels=False), static=True)
+    rec.log(P.SETPOINT_MARKER, rr.Arrows3D(vectors=[[0.5, 0.0, 0.0]], colors=[SETPOINT],
+                                           radii=0.01, labels=["setpoint"]), static=True)
+    rec.log(P.TVC_THRUST, rr.Arrows3D.from_fields(colors=[(255, 90, 0)], radii=[0.02],
+                                                  labels=["TVC jet"], show_labels=False),
+            static=True)
+    rec.log(P.ROLL_FANS, rr.Arrows3D.from_fields(colors=[(0, 170, 255), (0, 170, 255)],
+                                                 radii=[0.012, 0.012],
+                                                 labels=["roll fan L", "roll fan R"],
+                                                 show_labels=False), static=True)
+    rec.log(P.TRAJECTORY, rr.LineStrips3D.from_fields(colors=[ESTIMATE], radii=[0.006]),
+            static=True)
+    rec.log(P.TRUTH_TRAJECTORY, rr.LineStrips3D.from_fields(colors=[TRUTH], radii=[0.004]),
+            static=True)
+    rec.log(P.GNSS_FIXES, rr.Points3D.from_fields(colors=[MEASURED], radii=[0.03]),
+            static=True)
+
+
+def _ts(origin: str, name: str) -> rrb.TimeSeriesView:
+    return rrb.TimeSeriesView(origin=origin, name=name)
+
+
+def build_blueprint(*, timeline: str = P.TIMELINE_VEHICLE) -> rrb.Blueprint:
+    """The dashboard layout: 3-D scene and text log on the left, tabs of plots right."""
+    attitude = rrb.Grid(
+        *[_ts(f"timeseries/attitude/{a}", f"{a} (deg): estimate / setpoint / truth")
+          for a in P.AXES],
+        *[_ts(f"timeseries/rates/{r}", f"rate {r} (deg/s): estimate / rate setpoint / truth")
+          for r in P.RATE_AXES],
+        grid_columns=3, name="Attitude")
+    actuators = rrb.Grid(
+        _ts("timeseries/tvc/pitch", "TVC pitch (deg): commanded / servo / gimbal"),
+        _ts("timeseries/tvc/yaw", "TVC yaw (deg): commanded / servo / gimbal"),
+        rrb.TimeSeriesView(origin="timeseries/edf", name="EDF throttle (0..1)",
+                           contents=[f"+ {P.THROTTLE}"]),
+        rrb.TimeSeriesView(origin="timeseries/edf", name="PWM (us)",
+                           contents=[f"+ {P.PWM}", f"+ {P.SERVO_OUTPUTS}"]),
+        rrb.TimeSeriesView(origin="timeseries/edf", name="thrust truth (N)",
+                           contents=[f"+ {P.THRUST_TRUTH}"]),
+        _ts("timeseries/imu", "IMU (body axes)"),
+        grid_columns=2, name="Actuators")
+    position = rrb.Grid(
+        _ts("timeseries/altitude", "altitude (m): ToF / estimate / setpoint / truth"),
+        _ts("timeseries/position", "ENU position (m)"),
+        _ts("timeseries/battery", "battery"),
+        _ts("timeseries/state", "flight mode / armed"),
+        grid_columns=2, name="Position & power")
+    pid = rrb.Grid(*[_ts(P.pid(a, lp), f"{a} {lp}: P I D FF out") for a, lp in P.PID_LOOPS],
+                   grid_columns=3, name="PID")
+    link = rrb.Grid(
+        _ts(P.LINK_RATE, "link rate (msg/s)"), _ts(P.LINK_LOSS, "link loss (%)"),
+        _ts(P.LINK_LATENCY, "link latency (ms)"),
+        _ts("timeseries/mirror", "mirror divergence"),
+        grid_columns=2, name="Link & mirror")
+    scene = rrb.Spatial3DView(origin=P.WORLD, name="Vehicle (ENU)")
+    texts = rrb.TextLogView(origin=P.LOG_ROOT, name="Events")
+    root = rrb.Horizontal(
+        rrb.Vertical(scene, texts, row_shares=[3, 1]),
+        rrb.Tabs(attitude, actuators, position, pid, link, active_tab=0),
+        column_shares=[2, 3])
+    return rrb.Blueprint(root, rrb.TimePanel(timeline=timeline), collapse_panels=True)
+
+
+def send_blueprint(rec: rr.RecordingStream) -> None:
+    """Make :func:`build_blueprint` the recording's active, default layout."""
+    rec.send_blueprint(build_blueprint(), make_active=True, make_default=True)
