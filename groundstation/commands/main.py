@@ -32,6 +32,9 @@ app.add_typer(sizing_app, name="sizing")
 from groundstation.commands.log_cmd import log_app  # noqa: E402
 
 app.add_typer(log_app, name="log")
+from groundstation.commands.replay_cmd import replay_command  # noqa: E402
+
+app.command("replay")(replay_command)
 from groundstation.commands.linkage_cmd import linkage_app  # noqa: E402
 
 app.add_typer(linkage_app, name="linkage")
@@ -44,6 +47,9 @@ app.add_typer(sim_app, name="sim")
 from groundstation.commands.vehicle_cmd import vehicle_app  # noqa: E402
 
 app.add_typer(vehicle_app, name="vehicle")
+from groundstation.commands.vehicle_ops_cmd import vehicle_ops_app  # noqa: E402
+
+app.add_typer(vehicle_ops_app)  # no name: arm, disarm, kill, mode, setpoint, calibrate
 
 
 def main() -> None:  # pragma: no cover - console entry

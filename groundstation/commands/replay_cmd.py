@@ -1,0 +1,140 @@
+"""``vtvl replay FILE.tlog``: the dashboard from a flight log (library: dashboard.replay)."""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import typer
+
+from groundstation.commands.errors import fail
+
+
+def _progress_bar():
+    """A rich progress bar on stderr, or None when stderr is not a terminal."""
+    if not sys.stderr.isatty():
+        return None
+    from rich.console import Console
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    return Progress(TextColumn("{task.description:<28}"), BarColumn(),
+                    TextColumn("{task.percentage:>3.0f}%"), TimeElapsedColumn(),
+                    console=Console(stderr=True), transient=True)
+
+
+def replay_command(
+    file: str = typer.Argument(..., metavar="FILE.tlog", help="The flight log to replay."),
+    save: Path | None = typer.Option(None, "--save", metavar="FILE.rrd",
+                                     help="Write the recording to an .rrd file (no viewer "
+                                          "unless --web)."),
+    speed: float | None = typer.Option(None, "--speed", min=0.01, metavar="X",
+                                       help="Stream at X times real time, as if live "
+                                            "(default: all at once)."),
+    mirror: bool = typer.Option(False, "--mirror",
+                                help="Re-run the GNC mirror on the logged sensors and plot "
+                                     "its divergence from the vehicle."),
+    web: bool = typer.Option(False, "--web",
+                             help="Serve the web viewer on 127.0.0.1 and print its URL "
+                                  "(default when there is no display)."),
+    web_port: int | None = typer.Option(None, "--web-port", help="Web viewer HTTP port "
+                                        "(default 9090, or a free one)."),
+    grpc_port: int | None = typer.Option(None, "--grpc-port", help="Viewer gRPC port "
+                                         "(default 9876, or a free one)."),
+    serve_s: float | None = typer.Option(None, "--serve-for", metavar="SECONDS", hidden=True,
+                                         help="Stop serving the web viewer after this long "
+                                              "(default: until Ctrl-C)."),
+    as_json: bool = typer.Option(False, "--json", help="Print the replay summary as JSON."),
+) -> None:
+    """Replay a .tlog into the Rerun dashboard.
+
+    Every message type is decoded in bulk and logged with send_columns. Logs of other
+    tools (common-dialect messages only) show attitude, position, servo outputs,
+    battery and text. A damaged log replays what survives, with warnings (exit 0); a
+    missing or unreadable file exits 2.
+
+    Examples:
+
+      vtvl replay flight.tlog                      # viewer (or web viewer without a display)
+
+      vtvl replay flight.tlog --save flight.rrd    # write a recording, no viewer
+
+      vtvl replay flight.tlog --mirror --speed 2   # re-run the mirror, stream at 2x
+
+      vtvl replay flight.tlog --web                # http://127.0.0.1:9090/?url=...
+    """
+    from groundstation.dashboard.replay import replay_tlog
+    from groundstation.dashboard.viewer import ViewerError, open_dashboard
+    from groundstation.link.tlog import TlogError
+
+    path = Path(file)
+    if not path.is_file():
+        fail(f"cannot read {file}: {'is a directory' if path.is_dir() else 'no such file'}")
+    try:  # unreadable / not a tlog: one line, before any viewer starts
+        with open(path, "rb"):
+            pass
+        if path.stat().st_size == 0:
+            fail(f"{file} is empty")
+    except OSError as exc:
+        fail(f"cannot read {file}: {exc.strerror or exc}")
+    try:
+        dash = open_dashboard(save=save, web=web, viewer=None if save is None else web,
+                              grpc_port=grpc_port, web_port=web_port)
+    except (ViewerError, OSError) as exc:
+        fail(f"cannot start the viewer: {exc}")
+    bar = _progress_bar()
+    task = None
+
+    def progress(stage: str, frac: float) -> None:
+        if bar is not None:
+            bar.update(task, completed=100.0 * frac, description=stage)
+
+    try:
+        if bar is not None:
+            bar.start()
+            task = bar.add_task("replay", total=100.0)
+        summary = replay_tlog(path, dash.rec, speed=speed, mirror=mirror, progress=progress)
+    except TlogError as exc:
+        if bar is not None:
+            bar.stop()
+        dash.stop_viewer()
+        fail(str(exc))
+    finally:
+        if bar is not None:
+            bar.stop()
+    for text in summary.warnings:
+        typer.echo(f"vtvl: warning: {text}", err=True)
+    dash.flush()
+    info = {
+        "path": str(path), "records": summary.records, "duration_s": summary.duration_s,
+        "rows_logged": summary.rows_logged, "vtvl_dialect": summary.vtvl_dialect,
+        "attitude_source": summary.attitude_source, "position_source": summary.position_source,
+        "messages": summary.messages, "warnings": summary.warnings,
+        "rrd": str(save) if save is not None else None, "url": dash.url,
+        "mirror": summary.mirror.as_dict() if summary.mirror is not None else None,
+    }
+    if as_json:
+        typer.echo(json.dumps(info, indent=2))
+    else:
+        typer.echo(f"replayed {summary.records} records ({summary.duration_s:.1f} s) from "
+                   f"{path}: attitude from {summary.attitude_source or 'nothing'}, position "
+                   f"from {summary.position_source or 'nothing'}")
+        if summary.mirror is not None:
+            typer.echo(summary.mirror.line())
+        if save is not None:
+            typer.echo(f"recording: {save}")
+    if dash.viewer is not None and dash.viewer.web_port:
+        typer.echo(f"web viewer: {dash.url}  (serving on 127.0.0.1; Ctrl-C to stop)")
+        try:
+            deadline = None if serve_s is None else time.monotonic() + serve_s
+            while deadline is None or time.monotonic() < deadline:
+                if dash.viewer.proc.poll() is not None:
+                    break
+                time.sleep(0.2)
+        except KeyboardInterrupt:
+            pass
+        finally:
+            dash.stop_viewer()
+    else:
+        dash.close()

@@ -1,0 +1,228 @@
+"""Where a dashboard recording goes: an ``.rrd`` file, a native viewer, a web viewer.
+
+Rerun 0.41's SDK ``serve_grpc``/``serve_web_viewer`` listen on 0.0.0.0 whatever URL they
+print, and ``spawn`` starts a viewer whose gRPC server does the same. So this module
+never uses them: it runs the ``rerun`` CLI shipped in the ``rerun-sdk`` wheel as a
+child process with ``--bind 127.0.0.1`` (its gRPC proxy *and* its web server honour
+it), then connects the recording to that proxy. The child is ended with the session.
+
+:func:`open_dashboard` picks the sink like the CLI promises: ``save`` writes an
+``.rrd``; otherwise a native viewer when a display exists, else (or with ``web=True``)
+the web viewer on 127.0.0.1, whose URL :attr:`Dashboard.url` holds. Several sinks can
+be combined (``save`` with a viewer tees to both).
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import subprocess
+import sys
+import time
+import urllib.parse
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import rerun as rr
+
+from groundstation.dashboard import paths as P
+
+LOCALHOST = "127.0.0.1"
+DEFAULT_GRPC_PORT = 9876
+DEFAULT_WEB_PORT = 9090
+SERVER_MEMORY_LIMIT = "1GiB"
+
+
+class ViewerError(RuntimeError):
+    """The viewer process could not be started or did not come up."""
+
+
+def has_display() -> bool:
+    """Whether a native viewer window could open here (X11/Wayland on Linux; macOS and
+    Windows always have one)."""
+    if sys.platform in ("darwin", "win32"):
+        return True
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def rerun_cli_path() -> str:
+    """The ``rerun`` binary of the installed ``rerun-sdk`` (``$RERUN_CLI_PATH`` wins)."""
+    env = os.environ.get("RERUN_CLI_PATH")
+    if env:
+        return env
+    import rerun_cli
+
+    exe = Path(rerun_cli.__file__).parent / ("rerun.exe" if sys.platform == "win32" else "rerun")
+    if sys.platform == "darwin":
+        app = Path(rerun_cli.__file__).parent / "Rerun.app" / "Contents" / "MacOS" / "Rerun"
+        if app.exists():
+            return str(app)
+    if not exe.exists():
+        raise ViewerError(f"the rerun viewer binary is missing ({exe}); reinstall rerun-sdk")
+    return str(exe)
+
+
+def free_port(host: str = LOCALHOST) -> int:
+    """A TCP port free on ``host`` now (the OS's pick)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind((host, 0))
+        return int(s.getsockname()[1])
+
+
+def _port_busy(host: str, port: int) -> bool:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.settimeout(0.2)
+        return s.connect_ex((host, port)) == 0
+
+
+def _wait_listening(host: str, port: int, proc: subprocess.Popen, timeout_s: float) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if proc.poll() is not None:
+            err = proc.stderr.read().decode(errors="replace") if proc.stderr else ""
+            raise ViewerError(f"rerun exited with code {proc.returncode}: {err.strip()[-500:]}")
+        if _port_busy(host, port):
+            return
+        time.sleep(0.05)
+    raise ViewerError(f"rerun did not listen on {host}:{port} within {timeout_s:.0f} s")
+
+
+def proxy_url(grpc_port: int, host: str = LOCALHOST) -> str:
+    return f"rerun+http://{host}:{grpc_port}/proxy"
+
+
+def web_viewer_url(web_port: int, grpc_port: int, host: str = LOCALHOST) -> str:
+    """The page that opens the web viewer connected to the gRPC proxy."""
+    return (f"http://{host}:{web_port}/?url="
+            f"{urllib.parse.quote(proxy_url(grpc_port, host), safe='')}")
+
+
+@dataclass
+class ViewerProcess:
+    """A ``rerun`` child process bound to 127.0.0.1 (native window or web server)."""
+
+    proc: subprocess.Popen
+    grpc_port: int
+    web_port: int | None = None
+    host: str = LOCALHOST
+
+    @property
+    def url(self) -> str | None:
+        """The web viewer's URL (None for a native viewer)."""
+        return web_viewer_url(self.web_port, self.grpc_port, self.host) if self.web_port else None
+
+    def stop(self, timeout_s: float = 5.0) -> None:
+        if self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(timeout_s)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(timeout_s)
+
+
+def start_viewer(*, web: bool, grpc_port: int | None = None, web_port: int | None = None,
+                 host: str = LOCALHOST, timeout_s: float = 20.0) -> ViewerProcess:
+    """Start ``rerun`` listening on ``host`` only: a web viewer (``web``) serving its page
+    on ``web_port`` and its gRPC proxy on ``grpc_port``, or a native viewer whose proxy
+    is on ``grpc_port``. A port of None takes the default if free, else a free one."""
+    if grpc_port is None:
+        grpc_port = DEFAULT_GRPC_PORT if not _port_busy(host, DEFAULT_GRPC_PORT) else free_port(host)
+    cmd = [rerun_cli_path(), "--bind", host, "--port", str(grpc_port)]
+    if web:
+        if web_port is None:
+            web_port = DEFAULT_WEB_PORT if not _port_busy(host, DEFAULT_WEB_PORT) else free_port(host)
+        cmd += ["--serve-web", "--web-viewer-port", str(web_port),
+                "--server-memory-limit", SERVER_MEMORY_LIMIT]
+    else:
+        cmd += ["--expect-data-soon"]
+    env = dict(os.environ)
+    env.setdefault("RERUN_ANALYTICS", "0")   # no phoning home from a ground station
+    proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, env=env, start_new_session=True)
+    vp = ViewerProcess(proc, grpc_port, web_port if web else None, host)
+    try:
+        _wait_listening(host, grpc_port, proc, timeout_s)
+        if web:
+            _wait_listening(host, web_port, proc, timeout_s)
+    except BaseException:
+        vp.stop()
+        raise
+    return vp
+
+
+@dataclass
+class Dashboard:
+    """A recording and where it goes. ``close()`` flushes; the viewer process (if any)
+    keeps running until :meth:`stop_viewer` (a served web viewer must outlive logging
+    so the page can be looked at)."""
+
+    rec: rr.RecordingStream
+    save_path: Path | None = None
+    viewer: ViewerProcess | None = None
+    sinks: list[str] = field(default_factory=list)
+
+    @property
+    def url(self) -> str | None:
+        return self.viewer.url if self.viewer else None
+
+    def flush(self) -> None:
+        self.rec.flush()
+
+    def close(self) -> None:
+        """Flush every sink (the .rrd is complete afterwards)."""
+        self.rec.flush()
+        if self.viewer is None:
+            self.rec.disconnect()
+
+    def stop_viewer(self) -> None:
+        if self.viewer is not None:
+            self.rec.flush()
+            self.rec.disconnect()
+            self.viewer.stop()
+            self.viewer = None
+
+
+def new_recording(recording_id: str | None = None) -> rr.RecordingStream:
+    """A recording of the vtvl application (not the global one: sessions can coexist)."""
+    return rr.RecordingStream(P.APP_ID, recording_id=recording_id)
+
+
+def open_dashboard(*, save: str | os.PathLike[str] | None = None, web: bool = False,
+                   viewer: bool | None = None, recording_id: str | None = None,
+                   grpc_port: int | None = None, web_port: int | None = None) -> Dashboard:
+    """A recording with its sinks chosen as ``vtvl replay``/``sim`` promise.
+
+    Parameters
+    ----------
+    save : write the recording to this ``.rrd`` (its folder is created).
+    web : serve the web viewer on 127.0.0.1 (the URL is ``Dashboard.url``).
+    viewer : show a viewer. None: only when not saving; a native one when a display
+        exists, else the web viewer.
+    """
+    rec = new_recording(recording_id)
+    if viewer is None:
+        viewer = save is None or web
+    sinks = []
+    dash = Dashboard(rec)
+    grpc_sinks = []
+    if viewer or web:
+        native = not web and has_display()
+        dash.viewer = start_viewer(web=not native, grpc_port=grpc_port, web_port=web_port)
+        grpc_sinks.append(rr.GrpcSink(proxy_url(dash.viewer.grpc_port)))
+        sinks.append("web viewer" if not native else "native viewer")
+    file_sinks = []
+    if save is not None:
+        dash.save_path = Path(save)
+        dash.save_path.parent.mkdir(parents=True, exist_ok=True)
+        file_sinks.append(rr.FileSink(str(dash.save_path)))
+        sinks.append(str(dash.save_path))
+    all_sinks = grpc_sinks + file_sinks
+    if len(all_sinks) == 1 and file_sinks:
+        rec.save(str(dash.save_path))
+    elif len(all_sinks) == 1:
+        rec.connect_grpc(proxy_url(dash.viewer.grpc_port))
+    elif all_sinks:
+        rec.set_sinks(*all_sinks)
+    dash.sinks = sinks
+    return dash
