@@ -129,6 +129,39 @@ def test_proxy_is_deterministic_for_a_seed_and_counts_what_it_did():
     assert ca.delayed == ca.units_in - ca.dropped
 
 
+def test_proxy_lockstep_pump_keeps_simulation_time(closing):
+    """With a SimClock and pump() (how the SIL runner steps it), a 100 ms delay and a cut
+    window are simulation time, whatever the wall clock does."""
+    from groundstation.link.clock import SimClock
+
+    clock = SimClock()
+    veh = closing(Connection("udpin:127.0.0.1:0", system_id=1, component_id=1,
+                             gcs_heartbeat=False, heartbeat_hz=0, clock=clock))
+    proxy = closing(LinkFaultProxy.udp(("127.0.0.1", 0), veh.local_address,
+                                       "delay_ms=100,cut=1-2", clock))
+    gcs = closing(Connection(f"udpout:127.0.0.1:{proxy.listen_port}", heartbeat_hz=0,
+                             clock=clock))
+    arrivals: list[tuple[int, float]] = []
+    veh.subscribe(lambda m: arrivals.append((m.time_usec, round(clock.now_s(), 3))))
+
+    def step_until(t_s: float) -> None:
+        while clock.now_s() < t_s - 1e-9:
+            clock.advance(0.01)
+            proxy.pump()
+            veh.poll(0.0)
+
+    for n, t_send in ((1, 0.0), (2, 1.5), (3, 2.0)):
+        step_until(t_send)
+        gcs.send(gcs.mav.vtvl_tof_encode(n, 1.0, 1))
+        time.sleep(0.02)  # loopback delivery into the proxy socket, in wall time
+    step_until(3.0)
+    # 100 ms of sim time late (to within one 10 ms step each way); nothing in the cut
+    assert [n for n, _ in arrivals] == [1, 3]
+    assert arrivals[0][1] == pytest.approx(0.11, abs=0.0101)
+    assert arrivals[1][1] == pytest.approx(2.11, abs=0.0101)
+    assert proxy.counters["up"].cut == 1 and proxy.counters["up"].units_out == 2
+
+
 def test_proxy_cut_window_and_baud_throttle_on_session_time(closing):
     """Cut 0.3-0.6 s of session time; 9600 baud gives ~960 bytes/s through UDP."""
     veh = closing(Responder(telemetry_hz=100))
