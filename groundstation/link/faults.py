@@ -5,7 +5,7 @@ their traffic in both directions ("up" = ground station -> vehicle, "down" = veh
 ground station), applying the faults of a :class:`LinkFaultSpec` to each unit: a UDP
 datagram, or a chunk of bytes as read from a pty, serial port or TCP stream.
 
-Per unit, in this order:
+Per unit (after splitting it into ``chunk_bytes`` pieces, if set), in this order:
 
 1. **cut**: inside a cut window the unit is lost (judged when it arrives and again when
    it would leave, so nothing crosses a cut link);
@@ -29,6 +29,21 @@ was made).
 Two ways to run a proxy: :meth:`LinkFaultProxy.pump` is one non-blocking step for a
 single-threaded lockstep simulation; :meth:`LinkFaultProxy.start` / :meth:`stop` run the
 same step in a thread for real-time use.
+
+Examples
+--------
+Between a ground-station Connection and a vehicle listening on UDP (``vtvl sim
+--link-faults SPEC``)::
+
+    proxy = LinkFaultProxy.udp(("127.0.0.1", 0), ("127.0.0.1", vehicle_port),
+                               parse_link_faults(spec_text), sim_clock)
+    gcs = Connection(f"udpout:127.0.0.1:{proxy.listen_port}", clock=sim_clock)
+    ...  # each simulation step: proxy.pump(); or proxy.start() for real time
+
+Over serial: the vehicle made ``pty:/tmp/vtvl-veh``; the ground station opens
+``serial:/tmp/vtvl-gs``::
+
+    proxy = LinkFaultProxy.pty("/tmp/vtvl-gs", "serial:/tmp/vtvl-veh", spec).start()
 """
 
 from __future__ import annotations
