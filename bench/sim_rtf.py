@@ -23,12 +23,14 @@ from __future__ import annotations
 import argparse
 import math
 import time
+from pathlib import Path
 
 from groundstation.gnc_mirror.quat import tilt_rad
 from groundstation.sim.aero import WindConfig
 from groundstation.sim.rigid_body import RigidBodyState, rk4_step, step
 from groundstation.sim.simulator import InitialState, SimConfig, Simulator
 
+TARGET_B = 20.0
 TARGET_A = 50.0
 DT_S = 0.001
 
@@ -100,9 +102,33 @@ def sim_gnc_run(flight_s: float = 10.0, pad_s: float = 3.0, seed: int = 0) -> di
             "crashed": tr.tipped_over, "mode": fs.state.mode.name}
 
 
-def part_b(repeats: int) -> dict | None:
-    """(b) SIL vehicle + UDP telemetry reader; None until the SIL owner fills it in."""
-    return None
+def part_b(repeats: int, flight_s: float = 10.0) -> dict:
+    """(b) the SIL vehicle streaming its full telemetry over UDP to a ground-station reader.
+
+    One lockstep process (``groundstation.sil.runner``): vehicle-side protocol, the
+    default streams (HIGHRES_IMU at 500 Hz for the mirror, state/actuators at 50 Hz,
+    controller records, standard messages), the ground station's Connection decoding
+    everything and recording the tlog. Hover in gusts, all effects on.
+    """
+    import tempfile
+    from dataclasses import replace as _replace
+
+    from groundstation.sil.runner import RunOptions, run
+    from groundstation.sim import scenarios
+
+    sc = _replace(scenarios.get("gust"), duration_s=flight_s)
+    best = None
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(repeats):
+            res = run(sc, RunOptions(seed=i, tlog_path=Path(tmp) / f"b{i}.tlog"))
+            m = res.metrics
+            rx = res.gcs_stats["rx_messages"]
+            cur = {"rtf": m["real_time_factor"], "wall_s": m["wall_time_s"],
+                   "sim_s": m["sim_duration_s"], "rx_messages": rx,
+                   "msgs_per_sim_s": rx / m["sim_duration_s"], "crashed": m["crashed"]}
+            if best is None or cur["rtf"] > best["rtf"]:
+                best = cur
+    return best
 
 
 def main() -> None:
@@ -134,9 +160,12 @@ def main() -> None:
           f"target >= {TARGET_A:g}x: {'met' if rtf >= TARGET_A else 'NOT met'}")
     print(f"    flight: armed={best['armed']} mode={best['mode']} alt={best['alt_m']:.2f} m "
           f"tilt={best['tilt_deg']:.1f} deg crashed={best['crashed']}")
-    b = part_b(a.repeats)
-    if b is not None:
-        print(b)
+    b = part_b(max(1, a.repeats // 2), a.flight_s)
+    print(f"(b) SIL vehicle + UDP telemetry + GCS reader + tlog: "
+          f"{b['wall_s'] / b['sim_s'] * 1e3:6.2f} us/step -> {b['rtf']:5.1f}x real time "
+          f"({b['msgs_per_sim_s']:.0f} messages per simulated s decoded; "
+          f"{b['wall_s'] / b['sim_s'] * 1e3 / rk4:.1f} x RK4)  target >= {TARGET_B:g}x: "
+          f"{'met' if b['rtf'] >= TARGET_B else 'NOT met'}")
 
 
 if __name__ == "__main__":

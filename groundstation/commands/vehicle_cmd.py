@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import typer
 
 from groundstation.commands.errors import fail
@@ -17,6 +19,10 @@ def sil(
     seed: int = typer.Option(0, "--seed"),
     duration: float | None = typer.Option(None, "--duration", help="Stop after this many "
                                           "simulated seconds (default: until Ctrl-C)."),
+    link_kind: str = typer.Option("usb", "--link-kind", help="usb or radio: SETUP_SIGNING "
+                                  "is accepted over usb only."),
+    storage: Path | None = typer.Option(None, "--storage", help="Directory standing in for "
+                                        "the vehicle's EEPROM (signing key and timestamp)."),
 ) -> None:
     """Run the SIL vehicle on the pad, paced at real time, until Ctrl-C.
 
@@ -24,7 +30,8 @@ def sil(
     set parameters and arm it.
 
     Examples:
-      vtvl vehicle sil --listen udpin:127.0.0.1:14560   # then: vtvl arm --connect udpout:127.0.0.1:14560
+      vtvl vehicle sil --listen udpin:127.0.0.1:14560
+      (then: vtvl arm --connect udpout:127.0.0.1:14560)
       vtvl vehicle sil --listen udpout:127.0.0.1:14550  # QGroundControl's default port
       vtvl vehicle sil --listen pty:/tmp/vtvl-sim       # a simulated serial device
     """
@@ -33,9 +40,12 @@ def sil(
 
     if not speed > 0:
         fail("--speed must be positive")
+    if link_kind not in ("usb", "radio"):
+        fail("--link-kind must be usb or radio")
     try:
-        served = ServedVehicle(listen, options=ServeOptions(speed=speed, seed=seed,
-                                                            duration_s=duration))
+        served = ServedVehicle(listen, options=ServeOptions(
+            speed=speed, seed=seed, duration_s=duration, link_kind=link_kind,
+            storage_dir=storage))
     except LinkError as exc:
         fail(str(exc))
     typer.echo(f"SIL vehicle (sysid 1) on {listen}; Ctrl-C to stop", err=True)

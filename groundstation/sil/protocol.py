@@ -29,7 +29,9 @@ from groundstation.gnc_mirror.params import PARAM_DEFS
 from groundstation.gnc_mirror.types import GnssSample, ImuSample, PowerSample, TofSample
 from groundstation.link import codec
 from groundstation.link.connection import Connection
+from groundstation.link.signing import SigningConfig, signing_timestamp_now
 
+from .signing_store import SigningRecord, SigningStore, resume_timestamp
 from .telemetry import TelemetryRates
 
 FORCE_DISARM_MAGIC = 21196
@@ -49,9 +51,16 @@ class VehicleProtocol:
     conn : the vehicle-side connection (system 1, component 1, ``gcs_heartbeat=False``).
     fs : the flight software.
     now_us : the vehicle clock (µs since boot), the simulation's in SIL.
+    link_kind : ``"usb"`` or ``"radio"``: SETUP_SIGNING is accepted only over USB.
+    signing_store : where the key and timestamp persist across reboots (None: nowhere,
+        signing then lasts until the process ends).
     """
 
-    def __init__(self, conn: Connection, fs: FlightSoftware, now_us: Callable[[], int]):
+    #: persist the signing timestamp this often (vehicle time)
+    SIGNING_SAVE_US = 10_000_000
+
+    def __init__(self, conn: Connection, fs: FlightSoftware, now_us: Callable[[], int],
+                 link_kind: str = "usb", signing_store: SigningStore | None = None):
         self.conn = conn
         self.fs = fs
         self.mav = conn.mav
@@ -62,6 +71,16 @@ class VehicleProtocol:
         self._wire_index = {d.name: i for i, d in enumerate(self._defs)}
         self.link_enabled = True   # False while a link-drop fault is active
         self.commands_handled = 0
+        if link_kind not in ("usb", "radio"):
+            raise ValueError("link_kind must be 'usb' or 'radio'")
+        self.link_kind = link_kind
+        self.signing_store = signing_store
+        self._next_signing_save_us = 0
+        record = signing_store.load() if signing_store is not None else None
+        if record is not None:
+            conn.setup_signing(SigningConfig(record.key,
+                                             initial_timestamp=resume_timestamp(record.timestamp)))
+            self.save_signing()
         conn.set_heartbeat(self._heartbeat)
         conn.subscribe(self._on_message)
         m = self.module
@@ -129,6 +148,40 @@ class VehicleProtocol:
         elif name == "VTVL_SETPOINT":
             if msg.target_system == self.conn.system_id:
                 self.fs.set_setpoint(_setpoint_from_msg(msg))
+        elif name == "SETUP_SIGNING":
+            if self._for_us(msg):
+                self._on_setup_signing(msg)
+
+    # ------------------------------------------------------------------ signing
+    @property
+    def signing_enabled(self) -> bool:
+        return self.mav.signing.secret_key is not None
+
+    def _on_setup_signing(self, msg: Any) -> None:
+        """Provision (or, with an all-zero key, remove) the signing key: USB and disarmed only."""
+        if self.link_kind != "usb":
+            self.status(4, "SETUP_SIGNING refused: only over USB")
+            return
+        if self.fs.state.armed:
+            self.status(4, "SETUP_SIGNING refused: vehicle armed")
+            return
+        key = bytes(msg.secret_key)
+        if not any(key):
+            self.conn.setup_signing(None)
+            if self.signing_store is not None:
+                self.signing_store.save(None)
+            self.status(5, "signing disabled")
+            return
+        self.conn.setup_signing(SigningConfig(key, initial_timestamp=max(
+            int(msg.initial_timestamp), signing_timestamp_now())))
+        self.save_signing()
+        self.status(5, "signing enabled")
+
+    def save_signing(self) -> None:
+        if self.signing_store is not None and self.signing_enabled:
+            s = self.mav.signing
+            self.signing_store.save(SigningRecord(bytes(s.secret_key), int(s.timestamp)))
+            self._next_signing_save_us = self.now_us() + self.SIGNING_SAVE_US
 
     def _on_command(self, msg: Any) -> None:
         self.commands_handled += 1
@@ -235,6 +288,13 @@ class VehicleProtocol:
         if not self.link_enabled:
             self.fs.pop_events()
             return
+        if self.signing_enabled and now_us >= self._next_signing_save_us:
+            self.save_signing()
+        with self.conn.batched():  # one datagram per step, not one per message
+            self._telemetry(now_us, imu, tof, gnss, power)
+
+    def _telemetry(self, now_us: int, imu: ImuSample | None, tof: TofSample | None,
+                   gnss: GnssSample | None, power: PowerSample | None) -> None:
         self.flush_events()
         r = self.rates
         st = self.fs.state

@@ -11,6 +11,7 @@ from __future__ import annotations
 import threading
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 from groundstation.gnc_mirror.params import ParamTable
 from groundstation.link.clock import SimClock
@@ -18,6 +19,7 @@ from groundstation.link.connection import Connection
 from groundstation.sim.metrics import MetricSpec
 from groundstation.sim.scenarios import Scenario
 
+from .signing_store import SigningStore
 from .vehicle import SilVehicle
 
 #: standing on the pad, waiting for a ground station's commands
@@ -32,6 +34,8 @@ class ServeOptions:
     duration_s: float | None = None   # None: until stopped
     params: ParamTable | None = None
     poll_every_steps: int = 2     # service the link every 4 ms of simulated time
+    link_kind: str = "usb"        # SETUP_SIGNING is accepted over "usb" only
+    storage_dir: Path | None = None   # persists the signing key/timestamp across reboots
 
 
 class ServedVehicle:
@@ -45,7 +49,9 @@ class ServedVehicle:
         self.clock = SimClock(0.0)
         self.conn = Connection(url, system_id=1, component_id=1, clock=self.clock,
                                gcs_heartbeat=False)
-        self.vehicle = SilVehicle(scenario, seed=opt.seed, params=opt.params, conn=self.conn)
+        store = SigningStore(opt.storage_dir / "signing.json") if opt.storage_dir else None
+        self.vehicle = SilVehicle(scenario, seed=opt.seed, params=opt.params, conn=self.conn,
+                                  link_kind=opt.link_kind, signing_store=store)
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self.error: BaseException | None = None
@@ -67,6 +73,8 @@ class ServedVehicle:
             self.error = exc
             raise
         finally:
+            if v.protocol is not None:
+                v.protocol.save_signing()  # a clean shutdown stores the last timestamp
             self.conn.close()
 
     def start(self) -> ServedVehicle:

@@ -29,6 +29,7 @@ from groundstation.sim.simulator import Effects, InitialState, SimConfig, Simula
 from groundstation.vehicle import DEFAULT_VEHICLE, VehicleDescription
 
 from . import protocol as proto
+from .signing_store import SigningStore
 
 FAST_PERIOD_US = 2000
 TRACE_EVERY_STEPS = 5          # 100 Hz metric trace
@@ -44,7 +45,8 @@ def sim_config(scenario: Scenario, seed: int, vehicle: VehicleDescription = DEFA
     else:
         initial = InitialState.on_pad(vehicle)
     wind = (WindConfig.gusty(scenario.gust_max_m_s, scenario.steady_wind_enu_m_s)
-            if scenario.gust_max_m_s > 0 else WindConfig(steady_enu_m_s=scenario.steady_wind_enu_m_s))
+            if scenario.gust_max_m_s > 0
+            else WindConfig(steady_enu_m_s=scenario.steady_wind_enu_m_s))
     shift = scenario.release_s
     faults = [replace(f, start_s=f.start_s + shift,
                       end_s=None if f.end_s is None else f.end_s + shift)
@@ -65,19 +67,21 @@ class SilVehicle:
         the scenario standing in for the ground station (its heartbeat is implied).
     vehicle : the nominal description the flight software is configured for.
     plant : the simulated vehicle, if it differs (Monte-Carlo spreads); default ``vehicle``.
+    link_kind, signing_store : see :class:`~.protocol.VehicleProtocol`.
     """
 
     def __init__(self, scenario: Scenario, *, seed: int = 0, params: ParamTable | None = None,
                  conn: Connection | None = None, vehicle: VehicleDescription = DEFAULT_VEHICLE,
-                 plant: VehicleDescription | None = None, effects: Effects | None = None
-                 ) -> None:
+                 plant: VehicleDescription | None = None, effects: Effects | None = None,
+                 link_kind: str = "usb", signing_store: SigningStore | None = None) -> None:
         self.scenario = scenario
         self.vehicle = vehicle
         self.sim = Simulator(sim_config(scenario, seed, plant or vehicle, effects))
         self.fs = FlightSoftware(params, vehicle)
         self.conn = conn
-        self.protocol = proto.VehicleProtocol(conn, self.fs, lambda: self.sim.t_us) \
-            if conn is not None else None
+        self.protocol = proto.VehicleProtocol(
+            conn, self.fs, lambda: self.sim.t_us, link_kind=link_kind,
+            signing_store=signing_store) if conn is not None else None
         self.release_us = int(round(scenario.release_s * 1e6))
         self._held_body = replace(self.sim.body) if scenario.start == "hover" else None
         self._events = sorted(((int(round((e.t_s + scenario.release_s) * 1e6)), i, e)

@@ -13,7 +13,6 @@ from groundstation.link.connection import Connection
 from groundstation.link.params import ParamClient, ParamRejected
 from groundstation.sil.serve import ServedVehicle, ServeOptions
 
-
 CAL_TIME_S = 2.0
 
 
