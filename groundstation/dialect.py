@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import contextlib
 import functools
-import io
 import hashlib
 import importlib.util
+import io
 import os
 import shutil
 import sys
@@ -63,8 +63,9 @@ def _run_mavgen(xml_path: Path, lang: str, output: Path) -> None:
         try:
             with contextlib.redirect_stdout(chatter), contextlib.redirect_stderr(chatter):
                 ok = mavgen.mavgen(opts, [str(scratch_dir / "vtvl.xml")])
-        except SystemExit as exc:  # mavgen exits on validation errors
-            raise DialectError(f"mavgen rejected {xml_path}: {chatter.getvalue()[-2000:]}") from None
+        except SystemExit:  # mavgen exits on validation errors
+            detail = chatter.getvalue()[-2000:]
+            raise DialectError(f"mavgen rejected {xml_path}: {detail}") from None
         if ok is False:
             raise DialectError(f"mavgen failed on {xml_path}: {chatter.getvalue()[-2000:]}")
 
