@@ -157,12 +157,17 @@ class LinkFaultSpec:
             if value == getattr(default, f.name):
                 continue
             if f.name == "cut":
-                parts.extend(f"cut={a:g}-{b:g}" for a, b in value)
+                parts.extend(f"cut={_fmt(a)}-{_fmt(b)}" for a, b in value)
             elif isinstance(value, float):
-                parts.append(f"{f.name}={value:g}")
+                parts.append(f"{f.name}={_fmt(value)}")
             else:
                 parts.append(f"{f.name}={value}")
         return ",".join(parts)
+
+
+def _fmt(x: float) -> str:
+    """Shortest text that parses back to the same float (10.0 -> "10")."""
+    return str(int(x)) if float(x).is_integer() and abs(x) < 1e15 else repr(float(x))
 
 
 _FLOAT_KEYS = ("loss", "ber", "delay_ms", "dup", "reorder")

@@ -129,6 +129,38 @@ def test_proxy_is_deterministic_for_a_seed_and_counts_what_it_did():
     assert ca.delayed == ca.units_in - ca.dropped
 
 
+@settings(max_examples=80, deadline=None)
+@given(loss=st.floats(0, 1), dup=st.floats(0, 1), reorder=st.floats(0, 1),
+       ber=st.sampled_from([0.0, 1e-4, 1e-2]), delay_ms=st.sampled_from([0.0, 3.0]),
+       baud=st.sampled_from([0, 115200]), chunk=st.sampled_from([0, 7]),
+       seed=st.integers(0, 2**31), sizes=st.lists(st.integers(0, 80), max_size=60))
+def test_fault_channel_accounts_for_every_unit(loss, dup, reorder, ber, delay_ms, baud, chunk,
+                                               seed, sizes):
+    """Whatever the spec: every unit in is out, dropped, cut or doubled; bytes only change
+    by flips (never length); the spec text round-trips."""
+    from groundstation.link.faults import FaultChannel
+
+    spec = LinkFaultSpec(loss=loss, dup=dup, reorder=reorder, ber=ber, delay_ms=delay_ms,
+                         baud=baud, chunk_bytes=chunk, seed=seed, cut=((0.05, 0.06),))
+    assert parse_link_faults(str(spec)) == spec
+    ch = FaultChannel(spec, "up")
+    out: list[bytes] = []
+    t_s = 0.0
+    for n in sizes:
+        ch.push(bytes(n), t_s)
+        t_s += 0.001
+        out.extend(ch.due(t_s))
+    out.extend(ch.due(t_s + 10.0))
+    c = ch.counters
+    assert ch.pending == 0
+    assert c.units_out == len(out) == c.units_in - c.dropped - c.cut - c.overflow + c.duplicated
+    assert c.bytes_out == sum(map(len, out))
+    ones = sum(bin(b).count("1") for u in out for b in u)  # units were all zero bytes
+    assert ones == c.flipped_bits if not c.duplicated else ones >= c.flipped_bits
+    if ber == 0:
+        assert c.flipped_bits == 0 and not any(any(u) for u in out)
+
+
 def test_proxy_lockstep_pump_keeps_simulation_time(closing):
     """With a SimClock and pump() (how the SIL runner steps it), a 100 ms delay and a cut
     window are simulation time, whatever the wall clock does."""
