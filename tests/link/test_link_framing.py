@@ -109,6 +109,9 @@ def test_dropped_bytes_lose_only_the_cut_frames(drops):
         bounds.append((pos, pos + len(fr)))
         pos += len(fr)
     cut = {k for k, (a, z) in enumerate(bounds) if any(a <= i < z for i in dropped)}
+    # a drop that starts just after one frame's start byte and ends just after the next
+    # one's leaves that next frame intact (the first start byte stands in for its own)
+    cut = {k for k in cut if FRAMES[k] not in keep}
     p = new_parser()
     got = [payload_key(m) for m in p.feed(keep)]
     assert got == [EXPECTED[k] for k in range(len(FRAMES)) if k not in cut]
