@@ -28,6 +28,7 @@ from typing import Any
 
 from groundstation.link.codec import SetpointMask, StatusText, decode
 from groundstation.link.errors import LinkError, LinkTimeout
+from groundstation.link.statustext import StatusTextAssembler
 
 MSG_ID_COMMAND_ACK = 77
 MSG_ID_STATUSTEXT = 253
@@ -43,6 +44,7 @@ DEFAULT_IN_PROGRESS_TIMEOUT_S = 10.0
 #: After a rejection without a STATUSTEXT yet, wait this long for one [s] (vehicles
 #: usually send the reason just before the ACK, some just after).
 REASON_GRACE_S = 0.05
+STALE_DRAIN_POLLS = 8  # non-blocking reads before a command, to flush stale ACKs
 
 
 class MavResult(IntEnum):
@@ -157,6 +159,7 @@ class CommandClient:
         self.target_system = target_system
         self.target_component = target_component
         self._last_text: tuple[float, StatusText] | None = None
+        self._texts = StatusTextAssembler()  # long reasons arrive in chunks
         self._unsubscribe = conn.subscribe(self._watch_statustext)
 
     def close(self) -> None:
@@ -209,6 +212,13 @@ class CommandClient:
             if is_ack(msg):
                 acks.append(msg)
 
+        # ACKs already waiting answer earlier commands (a duplicated COMMAND_LONG is
+        # acknowledged twice): read them before listening, so none is taken for this
+        # command's answer. One arriving later is indistinguishable (the protocol has
+        # no attempt number in COMMAND_ACK).
+        for _ in range(STALE_DRAIN_POLLS):
+            if not conn.poll(0.0):
+                break
         unsubscribe = conn.subscribe(collect)
         start_s = conn.clock.now_s()
         attempts = 0
@@ -263,7 +273,10 @@ class CommandClient:
         if msg.get_msgId() == MSG_ID_STATUSTEXT and msg.get_srcSystem() == self.target_system:
             text = decode(msg)
             if isinstance(text, StatusText):
-                self._last_text = (self.conn.clock.now_s(), text)
+                now = self.conn.clock.now_s()
+                for severity, full in self._texts.feed(msg.get_srcSystem(), text.severity,
+                                                       text.text, text.id, text.chunk_seq, now):
+                    self._last_text = (now, StatusText(severity, full))
 
     def _reason_since(self, start_s: float) -> str | None:
         def fresh() -> str | None:

@@ -27,7 +27,7 @@ from groundstation.gnc_mirror.enums import FlightMode, SetpointMask
 from groundstation.gnc_mirror.flight_software import FlightSoftware, Setpoint
 from groundstation.gnc_mirror.params import PARAM_DEFS
 from groundstation.gnc_mirror.types import GnssSample, ImuSample, PowerSample, TofSample
-from groundstation.link import codec
+from groundstation.link import codec, statustext
 from groundstation.link.connection import Connection
 from groundstation.link.signing import SigningConfig, signing_timestamp_now
 
@@ -69,7 +69,8 @@ class VehicleProtocol:
         self.rates = TelemetryRates({i: c.msgname for i, c in self.module.mavlink_map.items()})
         self._defs = sorted(PARAM_DEFS, key=lambda d: d.index)
         self._wire_index = {d.name: i for i, d in enumerate(self._defs)}
-        self.link_enabled = True   # False while a link-drop fault is active
+        self._link_enabled = True
+        self._text_id = 0
         self.commands_handled = 0
         if link_kind not in ("usb", "radio"):
             raise ValueError("link_kind must be 'usb' or 'radio'")
@@ -93,6 +94,17 @@ class VehicleProtocol:
             m.MAV_CMD_VTVL_MIRROR_MODE: self._cmd_mirror_mode,
         }
 
+    @property
+    def link_enabled(self) -> bool:
+        """False while a link-drop fault is active: nothing in, nothing out (heartbeat too)."""
+        return self._link_enabled
+
+    @link_enabled.setter
+    def link_enabled(self, enabled: bool) -> None:
+        if enabled != self._link_enabled:
+            self._link_enabled = enabled
+            self.conn.set_heartbeat(self._heartbeat if enabled else None)
+
     # ------------------------------------------------------------------ outgoing
     def _heartbeat(self) -> Any:
         st = self.fs.state
@@ -110,7 +122,10 @@ class VehicleProtocol:
             self.conn.send(codec.encode(self.mav, data) if not hasattr(data, "pack") else data)
 
     def status(self, severity: int, text: str) -> None:
-        self.send(codec.StatusText(severity, text[:50]))
+        """STATUSTEXT, chunked (MAVLink 2 id/chunk_seq) when longer than 50 characters."""
+        self._text_id = self._text_id % 65535 + 1
+        for part, text_id, seq in statustext.chunks(text, self._text_id):
+            self.send(codec.StatusText(severity, part, text_id, seq))
 
     def flush_events(self) -> list[str]:
         texts = []

@@ -39,6 +39,8 @@ class RunOptions:
     params: ParamTable | None = None
     #: called with (vehicle, gcs_messages) at every poll: dashboards hook in here
     on_poll: Callable[[SilVehicle, list[Any]], None] | None = None
+    #: called once with the ground-station Connection (tests, dashboards)
+    on_gcs: Callable[[Connection], None] | None = None
     #: optional (gcs_url_for_vehicle_port) -> (url, pump) to put a fault proxy in between
     link_wrapper: Callable[[int, SimClock], tuple[str, Callable[[], None]]] | None = None
     extra: dict[str, Any] = field(default_factory=dict)
@@ -72,6 +74,8 @@ def run(scenario: Scenario, options: RunOptions | None = None,
         if opt.link_wrapper is not None:
             url, pump = opt.link_wrapper(port, clock)
         gcs = Connection(url, clock=clock)
+        if opt.on_gcs is not None:
+            opt.on_gcs(gcs)
         if opt.tlog_path is not None:
             writer = TlogWriter(opt.tlog_path)
             gcs.add_frame_hook(writer.hook)

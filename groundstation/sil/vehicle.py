@@ -41,9 +41,13 @@ def sim_config(scenario: Scenario, seed: int, vehicle: VehicleDescription = DEFA
                effects: Effects | None = None) -> SimConfig:
     """The simulator configuration a scenario asks for (fault times shifted to sim time)."""
     if scenario.start == "hover":
-        initial = InitialState.hover_at(scenario.alt_m, vehicle)
+        initial = InitialState.hover_at(scenario.alt_m, vehicle,
+                                        battery_soc=scenario.battery_soc)
     else:
-        initial = InitialState.on_pad(vehicle)
+        initial = InitialState.on_pad(vehicle, battery_soc=scenario.battery_soc)
+    if scenario.initial_pitch_deg:
+        initial = replace(initial, q=from_display_angles(
+            0.0, math.radians(scenario.initial_pitch_deg), 0.0))
     wind = (WindConfig.gusty(scenario.gust_max_m_s, scenario.steady_wind_enu_m_s)
             if scenario.gust_max_m_s > 0
             else WindConfig(steady_enu_m_s=scenario.steady_wind_enu_m_s))

@@ -68,6 +68,8 @@ class Scenario:
     faults: tuple[Fault, ...] = ()     # times after release, like events
     gust_max_m_s: float = 0.0
     steady_wind_enu_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    battery_soc: float = 1.0          # propulsion pack state of charge at the start
+    initial_pitch_deg: float = 0.0    # held at this tilt (display pitch) until release
     metrics: MetricSpec = field(default_factory=MetricSpec)
 
     @property

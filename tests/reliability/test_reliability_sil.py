@@ -1,0 +1,141 @@
+"""Reliability matrix rows that need a flying vehicle, against the SIL vehicle (issue 8).
+
+Rows 9, 15, 16 and 19 over the real loopback link of the lockstep runner; the firmware
+SITL variants live with the SITL tests. Every flight is a few simulated seconds.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import pytest
+
+from groundstation.gnc_mirror.enums import FlightMode
+from groundstation.gnc_mirror.params import ParamTable
+from groundstation.link.statustext import StatusTextAssembler
+from groundstation.sil.runner import RunOptions, run
+from groundstation.sim import scenarios
+from groundstation.sim.faults import Fault
+from groundstation.sim.scenarios import Event
+
+
+@dataclass
+class Seen:
+    """What the ground station received, stamped with the simulation time."""
+
+    texts: list[tuple[float, str]] = field(default_factory=list)
+    modes: list[tuple[float, int]] = field(default_factory=list)
+    link_events: list[tuple[float, str]] = field(default_factory=list)
+    gcs: object = None
+    assembler: StatusTextAssembler = field(default_factory=StatusTextAssembler)
+
+    def on_poll(self, vehicle, msgs) -> None:
+        for m in msgs:
+            if m.get_type() == "STATUSTEXT":
+                for _, text in self.assembler.feed(1, m.severity, m.text, m.id, m.chunk_seq,
+                                                   vehicle.t_s):
+                    self.texts.append((vehicle.t_s, text))
+            elif m.get_type() == "HEARTBEAT" and m.get_srcSystem() == 1:
+                self.modes.append((vehicle.t_s, m.custom_mode))
+
+    def on_gcs(self, gcs) -> None:
+        self.gcs = gcs
+        gcs.on_event(lambda ev: self.link_events.append((ev.time_s, ev.kind))
+                     if ev.system_id == 1 else None)
+
+    def first_text(self, needle: str) -> float | None:
+        return next((t for t, s in self.texts if needle.lower() in s.lower()), None)
+
+
+def _fly(sc, seen: Seen, params: dict | None = None, **kw):
+    return run(sc, RunOptions(seed=3, on_poll=seen.on_poll, on_gcs=seen.on_gcs,
+                              params=ParamTable(params) if params else None, **kw))
+
+
+def test_row9_gcs_heartbeat_stops_in_flight_vehicle_fails_safe():
+    seen = Seen()
+    stop_s = scenarios.HOLD_S + 3.0
+
+    def on_poll(vehicle, msgs):
+        seen.on_poll(vehicle, msgs)
+        if vehicle.t_s >= stop_s:
+            seen.gcs.gcs_heartbeat = False  # the ground station freezes; downlink stays
+
+    sc = scenarios.get("hover").with_duration(7.0)
+    res = run(sc, RunOptions(seed=3, on_poll=on_poll, on_gcs=seen.on_gcs))
+    t_fs = seen.first_text("link lost")
+    assert t_fs is not None, seen.texts
+    timeout = res.vehicle.fs.params["FS_LINK_TIMEOUT"]
+    # the last heartbeat went out up to 1 s before the stop
+    assert stop_s + timeout - 1.0 - 0.05 <= t_fs <= stop_s + timeout + 0.1
+    assert any(mode == FlightMode.LAND for t, mode in seen.modes if t >= t_fs)
+
+
+def test_row9_full_cut_ground_station_shows_link_loss_within_2s():
+    seen = Seen()
+    sc = scenarios.get("fault-link").with_duration(8.0)
+    _fly(sc, seen)
+    cut_s = scenarios.HOLD_S + 5.0
+    downs = [t for t, kind in seen.link_events if kind == "down"]
+    assert downs, seen.link_events
+    assert cut_s < downs[0] <= cut_s + 2.0 + 0.05
+
+
+@pytest.mark.parametrize("case", ["stale_imu", "low_battery", "tilt"])
+def test_row15_arm_with_failing_prearm_check_refused_with_reason(case):
+    seen = Seen()
+    base = replace(scenarios.get("takeoff-hover-land"), duration_s=3.0,
+                   events=(Event(1.5, "arm"),))
+    if case == "stale_imu":
+        sc = replace(base, faults=(Fault(0.5, None, "imu_dropout"),))
+        needle = "IMU not healthy"
+    elif case == "low_battery":
+        sc = replace(base, battery_soc=0.0)
+        needle = "battery"
+    else:  # held on the stand at 15 deg, beyond the 10 deg pre-arm limit
+        sc = replace(scenarios.get("hover"), duration_s=0.5, initial_pitch_deg=15.0,
+                     events=())
+        needle = "tilt"
+    res = _fly(sc, seen)
+    arms = [ok for _, action, ok, _ in res.vehicle.event_log if action == "arm"]
+    assert arms == [False]
+    refusal = seen.first_text("arming refused")
+    assert refusal is not None, seen.texts
+    assert any(needle.lower() in s.lower() for _, s in seen.texts if "refused" in s)
+    assert not res.vehicle.fs.state.armed
+
+
+def test_row16_imu_stale_in_flight_kills_and_reports():
+    seen = Seen()
+    res = _fly(scenarios.get("fault-imu").with_duration(6.0), seen)
+    t_kill = seen.first_text("IMU stale")
+    fault_s = scenarios.HOLD_S + 5.0
+    assert t_kill is not None and fault_s + 0.19 <= t_kill <= fault_s + 0.25
+    assert res.vehicle.fs.state.mode == FlightMode.KILL
+    assert res.vehicle.fs.state.actuators.pwm.main_us == pytest.approx(1000.0)
+
+
+def test_row16_tilt_over_limit_in_flight_kills_and_reports():
+    seen = Seen()
+    sc = replace(scenarios.get("pitch-step"), duration_s=6.0,
+                 events=(Event(3.0, "setpoint", setpoint={"pitch_deg": 20.0}),))
+    res = _fly(sc, seen, {"FS_TILT_MAX": math.radians(12.0), "FS_TILT_TIME": 0.2})
+    assert seen.first_text("beyond limit") is not None, seen.texts
+    assert res.vehicle.fs.state.mode == FlightMode.KILL
+
+
+def test_row19_gnss_loss_degrades_to_altitude_hold_and_reports():
+    seen = Seen()
+    res = _fly(scenarios.get("fault-gnss").with_duration(8.0), seen)
+    assert seen.first_text("GNSS lost") is not None
+    assert res.vehicle.fs.state.mode == FlightMode.ALT_HOLD
+    assert not res.metrics["crashed"]
+
+
+def test_row19_tof_invalid_lands_and_reports():
+    seen = Seen()
+    res = _fly(scenarios.get("fault-tof").with_duration(7.0), seen)
+    assert seen.first_text("ToF") is not None
+    assert any(mode == FlightMode.LAND for _, mode in seen.modes)
+    assert res.vehicle.fs.state.mode in (FlightMode.LAND, FlightMode.DISARMED)
