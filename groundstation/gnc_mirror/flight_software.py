@@ -194,6 +194,7 @@ class FlightSoftware:
         self.position = PositionController()
         self.mixer = Mixer(self.params, vehicle)
         self.failsafe = FailsafeMonitor(self.params)
+        self._flying = False
         self._build_estimators()
         self._apply_params()
         self.state.actuators = self.mixer.safe()
@@ -205,7 +206,6 @@ class FlightSoftware:
         self._pending_power: PowerSample | None = None
         self._cal_level = False
         self._cal_gyro = False
-        self._flying = False
 
     # ------------------------------------------------------------------ configuration
 
@@ -230,6 +230,7 @@ class FlightSoftware:
         self._ahrs_type = int(p["AHRS_TYPE"])
         if self._ahrs_type == 1:
             self.ahrs = create_ahrs("mekf")
+            self._mekf_acc_noise_ground = self.ahrs.accel_noise_m_s2
         else:
             self.ahrs = create_ahrs("madgwick", beta=p["AHRS_BETA"])
         if old is not None and old.initialised:
@@ -241,10 +242,10 @@ class FlightSoftware:
         p = self.params
         if self._estimator_key() != self._est_key:
             self._build_estimators()
-        if hasattr(self.ahrs, "beta"):
-            self.ahrs.beta = p["AHRS_BETA"]
+        self._estimator_gains()
         self._slow_div = int(p["LOOP_SLOW_DIV"])
         self._dt_slow_s = self._dt_s * self._slow_div
+        self.nav.configure(p)
         self.attitude.configure(p)
         self.altitude.configure(p)
         self.position.configure(p)
@@ -255,6 +256,22 @@ class FlightSoftware:
         self._cos_conv = math.cos(p["AHRS_CONV_ERR"])
         self._conv_time_us = p["AHRS_CONV_TIME"] * 1e6
         self._params_version = p.version
+
+    def _estimator_gains(self) -> None:
+        """Accelerometer trust of the AHRS: the paper's on the ground, low in flight.
+
+        Thrust-borne, the accelerometer measures the thrust's specific force (nearly
+        along x_B whatever the tilt), not gravity: only its long-term mean is "up". So in
+        the flying modes Madgwick uses AHRS_BETA_FLT instead of AHRS_BETA and the MEKF
+        uses MEKF_ACC_N_FLT as its accelerometer noise (ground: its default 0.5 m/s^2).
+        Called on every parameter change and every mode change.
+        """
+        p = self.params
+        if self._ahrs_type == 1:
+            self.ahrs.accel_noise_m_s2 = p["MEKF_ACC_N_FLT"] if self._flying \
+                else self._mekf_acc_noise_ground
+        else:
+            self.ahrs.beta = p["AHRS_BETA_FLT"] if self._flying else p["AHRS_BETA"]
 
     def set_param(self, name: str, value) -> tuple[bool, str, float | None]:
         """Set a parameter: (ok, reason, value now held). Refusals keep the old value:
@@ -396,6 +413,7 @@ class FlightSoftware:
         st.mode = mode
         st.armed = mode not in (FlightMode.DISARMED, FlightMode.KILL)
         self._flying = mode in FLYING_MODES
+        self._estimator_gains()
         if mode in (FlightMode.DISARMED, FlightMode.KILL):
             st.actuators = self.mixer.safe()
             st.thrust_sp = 0.0
@@ -535,10 +553,14 @@ class FlightSoftware:
             self.prefilter.reset()
             parts.append("gyro bias ({:.3f}, {:.3f}, {:.3f}) deg/s".format(
                 *(math.degrees(v) for v in b)))
+        # The attitude integrated during the calibration used the uncorrected gyro (1
+        # deg/s of bias is 1 deg of heading per second, which no accelerometer sees):
+        # restart the AHRS from the mean resting accelerometer, heading zero as at
+        # power-on (init_from_accel), for a gyro calibration as for a level one.
+        self.ahrs.reset(cal.level_q())
+        self.ahrs.initialised = True
+        self._conv_since_us = None
         if self._cal_level:
-            self.ahrs.reset(cal.level_q())
-            self.ahrs.initialised = True
-            self._conv_since_us = None
             parts.append(f"level tilt {math.degrees(cal.tilt_rad):.2f} deg")
         st.estimator_flags |= int(EstimatorFlags.CALIBRATED)
         self._event(Severity.INFO, "calibration done: " + ", ".join(parts))
@@ -554,6 +576,7 @@ class FlightSoftware:
             self._pending_power = None
             if math.isfinite(pw.voltage_v):
                 st.battery_v = pw.voltage_v
+                self.mixer.set_battery(pw.voltage_v)
         # ToF
         tof = self._pending_tof
         if tof is not None:

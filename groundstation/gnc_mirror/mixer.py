@@ -13,6 +13,12 @@ VEHICLE.md "TVC gimbal", defects 4 and 6; sign conventions from :mod:`.gimbal`.
 * Main EDF: the thrust-fraction command is clamped to [0, THR_MAX] and linearised through
   the thrust curve (:func:`~groundstation.vehicle.throttle_for_thrust`), PWM
   1000-2000 us.
+* Battery compensation (MOT_BAT_COMP): an EDF's speed scales with the pack voltage,
+  so its thrust at a given throttle with ``(V / BAT_V_NOM)^2``. The thrust fraction asked
+  for (relative to the thrust at BAT_V_NOM, which HOVER_THR and the thrust curve refer
+  to) is multiplied by ``(BAT_V_NOM / V)^2`` (clamped to [0.5, 2]; 1 until a voltage
+  arrives) before the linearisation, and capped at 1. The roll-fan bias keeps using the
+  thrust asked for, which is the thrust produced.
 * Roll fans: both fans blow the same way (both oppose the main fan's reaction torque),
   so they get the *same* command: ``bias + spin_sign * ROLL_MIX_SCALE * u_roll`` thrust
   fraction, with ``bias = ROLL_BIAS + ROLL_FF * main thrust`` (the reaction-torque
@@ -85,6 +91,9 @@ class Mixer:
         self.roll_scale = p["ROLL_MIX_SCALE"]
         self.roll_ff = p["ROLL_FF"]
         self.roll_bias_base = p["ROLL_BIAS"]
+        self.bat_comp = p["MOT_BAT_COMP"] >= 0.5
+        self.v_nom = p["BAT_V_NOM"]
+        self.set_battery(getattr(self, "battery_v", None))
         # neutral gimbal servo PWM (the servo centre is not exactly gimbal neutral)
         self.neutral_pitch_us, _ = self._servo_pwm(0.0, self.rev_pitch, self.trim_pitch_us)
         self.neutral_yaw_us, _ = self._servo_pwm(0.0, self.rev_yaw, self.trim_yaw_us)
@@ -100,6 +109,15 @@ class Mixer:
         if us < self.servo_min_us:
             return self.servo_min_us, True
         return us, False
+
+    def set_battery(self, voltage_v: float | None) -> None:
+        """Latest pack voltage (slow loop): sets the thrust compensation factor."""
+        self.battery_v = voltage_v
+        k = 1.0
+        if self.bat_comp and voltage_v is not None and voltage_v > 0.5 * self.v_nom:
+            r = self.v_nom / voltage_v
+            k = min(2.0, max(0.5, r * r))
+        self.thrust_scale = k
 
     def roll_bias_for(self, main_thrust: float) -> float:
         """Per-fan thrust fraction at zero roll command for a main thrust fraction."""
@@ -170,11 +188,14 @@ class Mixer:
             t, sat = self.thr_max, sat | _S_MAIN
         elif t <= 0.0:
             t, sat = 0.0, sat | _S_MAIN
-        if t == self._memo_thrust:      # the thrust setpoint changes at the slow rate
+        te = t * self.thrust_scale      # battery compensation (1.0 when off)
+        if te > 1.0:
+            te, sat = 1.0, sat | _S_MAIN
+        if te == self._memo_thrust:     # the thrust setpoint changes at the slow rate
             thr = self._memo_throttle
         else:
-            thr = throttle_for_thrust(t, self.curve_k)
-            self._memo_thrust, self._memo_throttle = t, thr
+            thr = throttle_for_thrust(te, self.curve_k)
+            self._memo_thrust, self._memo_throttle = te, thr
 
         # --- roll fans: same command to both, around the reaction-torque bias
         f = self.roll_bias_for(t) + self.spin_sign * self.roll_scale * (

@@ -140,6 +140,20 @@ class Navigator:
         self.acc_bias_max_m_s2 = float(acc_bias_max_m_s2)
         self.reset()
 
+    def configure(self, p) -> None:
+        """Gains, gates and timeouts from the parameter table (NAV_*, FS_TOF_TIMEOUT,
+        FS_GNSS_TIMEOUT); the state is kept."""
+        self.nav_alt_tau_s = float(p["NAV_ALT_TAU"])
+        self.nav_hor_tau_s = float(p["NAV_HOR_TAU"])
+        self.tof_gate_m = float(p["NAV_TOF_GATE"])
+        self.tof_reset_count = int(p["NAV_TOF_RESET"])
+        self.tof_max_tilt_rad = float(p["NAV_TOF_TILT"])
+        self.gnss_gate_m = float(p["NAV_GNSS_GATE"])
+        self.gnss_reset_count = int(p["NAV_GNSS_RESET"])
+        self.acc_bias_max_m_s2 = float(p["NAV_ACC_B_MAX"])
+        self.tof_timeout_s = float(p["FS_TOF_TIMEOUT"])
+        self.gnss_timeout_s = float(p["FS_GNSS_TIMEOUT"])
+
     @classmethod
     def from_vehicle(cls, vehicle, **params) -> Navigator:
         """Geometry from a :class:`~groundstation.vehicle.VehicleDescription`, gains given."""
