@@ -179,6 +179,15 @@ PARAM_DEFS: tuple[ParamDef, ...] = (
     _p(110, "LOOP_FAST_HZ", 500, 100, 2000, "Hz", "Fast loop rate (step period)", "int", False),
     _p(111, "LOOP_SLOW_DIV", 10, 1, 100, "", "Slow loop every this many fast steps", "int",
        False),
+    # --- on-board log (issue 9; groundstation/onboard_log, README "On-board logs") ---------
+    _p(130, "LOG_MODE", 1, 0, 2, "",
+       "On-board log: 0 off, 1 one file per arming, 2 one file per boot", "int", False),
+    _p(131, "LOG_REQUIRED", 0, 0, 1, "",
+       "1: arming is refused unless the log card is ready (present, not full, no error)",
+       "int"),
+    _p(132, "LOG_QUEUE_KB", 128, 16, 1024, "KiB",
+       "RAM queue between the fast loop and the card writer; records beyond are dropped",
+       "int", False),
 )
 
 PARAM_BY_NAME: dict[str, ParamDef] = {d.name: d for d in PARAM_DEFS}
