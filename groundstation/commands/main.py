@@ -50,6 +50,9 @@ app.add_typer(vehicle_app, name="vehicle")
 from groundstation.commands.vehicle_ops_cmd import vehicle_ops_app  # noqa: E402
 
 app.add_typer(vehicle_ops_app)  # no name: arm, disarm, kill, mode, setpoint, calibrate
+from groundstation.commands.tune_cmd import tune_app  # noqa: E402
+
+app.add_typer(tune_app, name="tune")
 
 
 def main() -> None:  # pragma: no cover - console entry
