@@ -87,7 +87,8 @@ class SilVehicle:
             conn, self.fs, lambda: self.sim.t_us, link_kind=link_kind,
             signing_store=signing_store) if conn is not None else None
         self.release_us = int(round(scenario.release_s * 1e6))
-        self._held_body = replace(self.sim.body) if scenario.start == "hover" else None
+        self._airborne_start = scenario.start == "hover"
+        self.sim.held = self._airborne_start
         self._events = sorted(((int(round((e.t_s + scenario.release_s) * 1e6)), i, e)
                                for i, e in enumerate(scenario.events)), key=lambda x: x[:2])
         if scenario.start == "hover":
@@ -120,15 +121,14 @@ class SilVehicle:
 
     @property
     def held(self) -> bool:
-        return self._held_body is not None and self.sim.t_us < self.release_us
+        return self._airborne_start and self.sim.t_us < self.release_us
 
     # ------------------------------------------------------------------ the loop
     def step(self) -> None:
         """One fast-loop period: physics, sensors, events, flight software, telemetry."""
         sim, fs = self.sim, self.fs
+        sim.held = self.held  # released from the stand at release_us
         sim.step(FAST_PERIOD_US // sim.dt_us)
-        if self.held:
-            sim.body = replace(self._held_body)  # on the stand: truth stays at the trim point
         now = sim.t_us
         due = sim.sensors_due()
         imu = proto.quantize_imu(due.imu[-1], now) if due.imu else None

@@ -260,6 +260,8 @@ class Simulator:
         self.body = RigidBodyState(tuple(ini.pos_enu_m), tuple(ini.vel_enu_m_s),
                                    rigid_body.quat_exp_step(tuple(ini.q), 0.0, 0.0, 0.0),
                                    tuple(ini.omega_body_rad_s))
+        #: held still on a test stand (airborne starts before release); see _step_once
+        self.held = False
         pwm = self.trim_pwm() if ini.trim_hover else ActuatorPwm()
         self._pulses = (pwm.main_us, pwm.tvc_pitch_us, pwm.tvc_yaw_us, pwm.roll_left_us,
                         pwm.roll_right_us)
@@ -532,6 +534,12 @@ class Simulator:
         sfz = (c02 * fex + c12 * fey + c22 * fez) * im
         if e_grav:
             fez -= m * G_M_S2
+        if self.held:
+            # on a test stand: its reaction cancels every force and torque, so the body
+            # stays put and the accelerometer reads the stand's support, C^T (0, 0, g)
+            fex = fey = fez = tx = ty = tz = 0.0
+            vx = vy = vz = wx = wy = wz = 0.0
+            sfx, sfy, sfz = c20 * G_M_S2, c21 * G_M_S2, c22 * G_M_S2
         self._last_force_enu = (fex, fey, fez)
         self._last_torque = (tx, ty, tz)
 
