@@ -44,9 +44,9 @@ def series_styles(servo_channels: list[int] | None = None
         for src in ("estimate", "setpoint", "truth"):
             s[P.body_rate(axis, src)] = ([f"{axis} {src} (deg/s)"], [_SOURCE_COLOUR[src]])
     for axis in ("pitch", "yaw"):
-        for src in P.TVC_SOURCES:
-            s[P.tvc(axis, src)] = ([f"TVC {axis} {src} (deg)"],
-                                   [_SOURCE_COLOUR.get(src, TRUTH)])
+        s[P.tvc(axis)] = ([f"TVC {axis} {src} (deg)" for src in ("commanded", "servo", "gimbal")],
+                          [SETPOINT, MEASURED, ESTIMATE])
+        s[P.tvc(axis, "truth")] = ([f"TVC {axis} truth (deg)"], [TRUTH])
     s[P.THROTTLE] = (["main", "roll left", "roll right"], FIVE[:3])
     s[P.PWM] = (["main (us)", "TVC pitch (us)", "TVC yaw (us)", "roll left (us)",
                  "roll right (us)"], FIVE)
@@ -74,8 +74,7 @@ def series_styles(servo_channels: list[int] | None = None
     s[P.LINK_LATENCY] = (["latency (ms)"], [MEASURED])
     s[P.MIRROR_ATTITUDE] = (["mirror attitude divergence (deg)"], [DERIVED])
     s[P.MIRROR_PWM] = (["mirror PWM divergence (us)"], [MEASURED])
-    s[P.FLIGHT_MODE] = (["flight mode"], [ESTIMATE])
-    s[P.ARMED] = (["armed"], [DERIVED])
+    s[P.FLIGHT_STATE] = (["flight mode", "armed"], [ESTIMATE, DERIVED])
     return s
 
 

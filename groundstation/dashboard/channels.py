@@ -11,9 +11,12 @@ come from :mod:`.paths`; styling (names, colours) is logged once, as static, by
 
 from __future__ import annotations
 
+import threading
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+import pyarrow as pa
 import rerun as rr
 
 from groundstation.dashboard import geometry as geo
@@ -37,13 +40,42 @@ _LOOP_NAMES = {int(Loop.ANGLE): "angle", int(Loop.RATE): "rate",
 _RATE_OF_AXIS = {int(Axis.ROLL): "p", int(Axis.PITCH): "q", int(Axis.YAW): "r"}
 
 
-@dataclass(frozen=True, slots=True)
+class _ArrowColumn:
+    """A ready Arrow column for ``send_columns``: a time column (``TimeColumnLike``) or a
+    component column (``ComponentColumn`` protocol) without the per-call validation the
+    archetype ``columns()`` helpers do (~100 us each; the live logger makes thousands of
+    calls per second)."""
+
+    __slots__ = ("_key", "_array")
+
+    def __init__(self, key, array: pa.Array) -> None:
+        self._key = key
+        self._array = array
+
+    def timeline_name(self) -> str:
+        return self._key
+
+    def component_descriptor(self):
+        return self._key
+
+    def as_arrow_array(self) -> pa.Array:
+        return self._array
+
+
+_SCALARS_DESCRIPTOR = next(iter(rr.Scalars.columns(scalars=[0.0]))).component_descriptor()
+
+
 class Times:
     """The time of each row: vehicle clock [s since boot] and, when known, the ground
-    station's receive time [s, Unix]."""
+    station's receive time [s, Unix]. The Arrow time columns are built once and shared
+    by every entity logged with these times."""
 
-    vehicle_s: np.ndarray
-    receive_s: np.ndarray | None = None
+    __slots__ = ("vehicle_s", "receive_s", "_cols")
+
+    def __init__(self, vehicle_s: np.ndarray, receive_s: np.ndarray | None = None) -> None:
+        self.vehicle_s = np.asarray(vehicle_s, dtype=np.float64)
+        self.receive_s = None if receive_s is None else np.asarray(receive_s, dtype=np.float64)
+        self._cols: list[_ArrowColumn] | None = None
 
     def __len__(self) -> int:
         return len(self.vehicle_s)
@@ -52,23 +84,70 @@ class Times:
         return Times(self.vehicle_s[mask],
                      None if self.receive_s is None else self.receive_s[mask])
 
-    def columns(self) -> list[rr.TimeColumn]:
-        cols = [rr.TimeColumn(P.TIMELINE_VEHICLE, duration=np.asarray(self.vehicle_s,
-                                                                       dtype=np.float64))]
-        if self.receive_s is not None:
-            cols.append(rr.TimeColumn(P.TIMELINE_RECEIVE,
-                                      timestamp=np.asarray(self.receive_s, dtype=np.float64)))
-        return cols
+    def columns(self) -> list[_ArrowColumn]:
+        if self._cols is None:
+            ns = np.round(self.vehicle_s * 1e9).astype(np.int64)
+            cols = [_ArrowColumn(P.TIMELINE_VEHICLE, pa.array(ns.view("timedelta64[ns]"),
+                                                              pa.duration("ns")))]
+            if self.receive_s is not None:
+                rns = np.round(self.receive_s * 1e9).astype(np.int64)
+                cols.append(_ArrowColumn(P.TIMELINE_RECEIVE, pa.array(
+                    rns.view("datetime64[ns]"), pa.timestamp("ns"))))
+            self._cols = cols
+        return self._cols
 
 
-def _send(rec: rr.RecordingStream, path: str, t: Times, columns) -> None:
-    rec.send_columns(path, indexes=t.columns(), columns=columns)
+#: Batches shorter than this go row by row through ``rec.log`` (the SDK's chunk batcher
+#: coalesces them): a one-row ``send_columns`` costs ~170 us of CPU here, a logged row
+#: ~40 us. Bulk data (replay, larger batches) always uses ``send_columns``.
+ROW_MODE_MAX_ROWS = 4
+
+
+_TIME_SET = threading.local()   # Rerun's set_time is per thread: so is this cache
+
+
+def _at(rec: rr.RecordingStream, t: Times, i: int) -> None:
+    """``set_time`` for row ``i`` (skipped when this thread already set that time:
+    ~25 us a call, and a batch logs many entities at one time)."""
+    veh = float(t.vehicle_s[i])
+    recv = None if t.receive_s is None else float(t.receive_s[i])
+    key = (id(rec), veh, recv)
+    if getattr(_TIME_SET, "key", None) == key:
+        return
+    rec.set_time(P.TIMELINE_VEHICLE, duration=veh)
+    if recv is not None:
+        rec.set_time(P.TIMELINE_RECEIVE, timestamp=recv)
+    else:
+        rec.disable_timeline(P.TIMELINE_RECEIVE)
+    _TIME_SET.key = key
+
+
+def _send(rec: rr.RecordingStream, path: str, t: Times, columns,
+          row: Callable[[int], object] | None = None) -> None:
+    """``send_columns`` of ``columns``; or, for a short batch with a ``row(i)``
+    archetype factory, one ``rec.log`` per row."""
+    if row is not None and len(t) < ROW_MODE_MAX_ROWS:
+        for i in range(len(t)):
+            _at(rec, t, i)
+            rec.log(path, row(i))
+        return
+    rec.send_columns(path, indexes=t.columns(), columns=columns() if callable(columns)
+                     else columns)
 
 
 def _scalars(rec: rr.RecordingStream, path: str, t: Times, values: np.ndarray) -> None:
     """One Scalars row per sample; ``values`` (N,) or (N, k) for k lines."""
     v = np.asarray(values, dtype=np.float64)
-    _send(rec, path, t, rr.Scalars.columns(scalars=v))
+    n = len(v)
+    if n < ROW_MODE_MAX_ROWS:
+        for i in range(n):
+            _at(rec, t, i)
+            rec.log(path, rr.Scalars(v[i]))
+        return
+    k = 1 if v.ndim == 1 else v.shape[1]
+    arr = pa.ListArray.from_arrays(pa.array(np.arange(0, n * k + 1, k, dtype=np.int32)),
+                                   pa.array(np.ascontiguousarray(v).reshape(-1)))
+    rec.send_columns(path, indexes=t.columns(), columns=[_ArrowColumn(_SCALARS_DESCRIPTOR, arr)])
 
 
 def _finite_rows(*arrays: np.ndarray) -> np.ndarray:
@@ -112,7 +191,8 @@ def log_pose(rec: rr.RecordingStream, t: Times, entity: str, *,
     if q is not None:
         kw["quaternion"] = geo.to_rerun_xyzw(q)
     if kw:
-        _send(rec, entity, t, rr.Transform3D.columns(**kw))
+        _send(rec, entity, t, lambda: rr.Transform3D.columns(**kw),
+              row=lambda i: rr.Transform3D(**{k: v[i] for k, v in kw.items()}))
 
 
 def log_position(rec: rr.RecordingStream, t: Times, source: str, pos_enu_m: np.ndarray,
@@ -136,8 +216,14 @@ def log_state(rec: rr.RecordingStream, t: Times, *, pos_enu_m: np.ndarray, q: np
     log_attitude(rec, t, "estimate", q=q)
     log_body_rates(rec, t, "estimate", rates_body_rad_s)
     log_position(rec, t, "estimate", pos)
-    _scalars(rec, P.FLIGHT_MODE, t, np.asarray(flight_mode, dtype=np.float64))
-    _scalars(rec, P.ARMED, t, np.asarray(armed, dtype=np.float64))
+    log_flight_state(rec, t, flight_mode, armed)
+
+
+def log_flight_state(rec: rr.RecordingStream, t: Times, flight_mode: np.ndarray,
+                     armed: np.ndarray) -> None:
+    """Flight mode number and arm state (0/1) as one two-line series."""
+    _scalars(rec, P.FLIGHT_STATE, t, np.stack([np.asarray(flight_mode, dtype=np.float64),
+                                               np.asarray(armed, dtype=np.float64)], axis=1))
 
 
 def mode_changes(flight_mode: np.ndarray, armed: np.ndarray, prev: tuple[int, int] | None
@@ -175,7 +261,8 @@ def log_text(rec: rr.RecordingStream, entity: str, t: Times, texts: list[str],
         return
     if isinstance(levels, str):
         levels = [levels] * len(texts)
-    _send(rec, entity, t, rr.TextLog.columns(text=list(texts), level=list(levels)))
+    _send(rec, entity, t, lambda: rr.TextLog.columns(text=list(texts), level=list(levels)),
+          row=lambda i: rr.TextLog(texts[i], level=levels[i]))
 
 
 def log_trajectory(rec: rr.RecordingStream, pos_cg_enu_m: np.ndarray, *,
@@ -240,9 +327,7 @@ def log_actuators(rec: rr.RecordingStream, t: Times, *, tvc_cmd_rad: np.ndarray,
     lut = servo_to_gimbal()
     for k, axis in enumerate(("pitch", "yaw")):
         servo = scaling.servo_rad(pwm[:, 1 + k], k)
-        _scalars(rec, P.tvc(axis, "commanded"), t, cmd[:, k] * _DEG)
-        _scalars(rec, P.tvc(axis, "servo"), t, servo * _DEG)
-        _scalars(rec, P.tvc(axis, "gimbal"), t, lut(servo) * _DEG)
+        _scalars(rec, P.tvc(axis), t, np.stack([cmd[:, k], servo, lut(servo)], axis=1) * _DEG)
     _scalars(rec, P.THROTTLE, t, thr)
     _scalars(rec, P.PWM, t, pwm)
     # 3-D: the main jet leaves the gimbal opposite the thrust direction (drawn on the jet
@@ -253,8 +338,9 @@ def log_actuators(rec: rr.RecordingStream, t: Times, *, tvc_cmd_rad: np.ndarray,
     frac = (1.0 - k_main) * thr[:, 0] + k_main * thr[:, 0] ** 2
     jet = -d * (TVC_ARROW_FULL_M * frac)[:, None]
     origin = np.tile([-vehicle.gimbal_below_cg_m, 0.0, 0.0], (n, 1))
-    _send(rec, P.TVC_THRUST, t, rr.Arrows3D.columns(vectors=jet.astype(np.float32),
-                                                    origins=origin.astype(np.float32)))
+    jet, origin = jet.astype(np.float32), origin.astype(np.float32)
+    _send(rec, P.TVC_THRUST, t, lambda: rr.Arrows3D.columns(vectors=jet, origins=origin),
+          row=lambda i: rr.Arrows3D.from_fields(vectors=jet[i:i + 1], origins=origin[i:i + 1]))
     fan_frac = (1.0 - k_main) * thr[:, 1:3] + k_main * thr[:, 1:3] ** 2
     s = 1.0 if vehicle.main_rotor_spin_sign >= 0 else -1.0
     arm = vehicle.roll_arm_m
@@ -264,7 +350,8 @@ def log_actuators(rec: rr.RecordingStream, t: Times, *, tvc_cmd_rad: np.ndarray,
     org = np.zeros((n, 2, 3), dtype=np.float32)
     org[:, :, 0] = FAN_STATION_X_M
     org[:, 0, 1], org[:, 1, 1] = -arm, arm
-    _send(rec, P.ROLL_FANS, t, rr.Arrows3D.columns(vectors=vec, origins=org))
+    _send(rec, P.ROLL_FANS, t, lambda: rr.Arrows3D.columns(vectors=vec, origins=org),
+          row=lambda i: rr.Arrows3D.from_fields(vectors=vec[i], origins=org[i]))
 
 
 def log_servo_outputs(rec: rr.RecordingStream, t: Times, pwm_us: np.ndarray) -> list[int]:
@@ -343,7 +430,9 @@ def log_gnss(rec: rr.RecordingStream, t: Times, east_north_m: np.ndarray,
     en = np.asarray(east_north_m, dtype=np.float64)
     _scalars(rec, P.position("gnss"), t, en)
     pts = np.concatenate([en, np.full((len(en), 1), vehicle.standing_cg_height_m)], axis=1)
-    _send(rec, P.GNSS_FIXES, t, rr.Points3D.columns(positions=pts.astype(np.float32)))
+    pts = pts.astype(np.float32)
+    _send(rec, P.GNSS_FIXES, t, lambda: rr.Points3D.columns(positions=pts),
+          row=lambda i: rr.Points3D.from_fields(positions=pts[i:i + 1]))
 
 
 def log_battery(rec: rr.RecordingStream, t: Times, voltage_v: np.ndarray,

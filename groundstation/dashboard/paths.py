@@ -64,13 +64,12 @@ def body_rate(axis: str, source: str) -> str:
     return f"timeseries/rates/{axis}/{source}"
 
 
-def tvc(axis: str, source: str) -> str:
-    """TVC ``axis`` in pitch/yaw (deg): commanded gimbal, servo crank angle from the PWM,
-    gimbal angle the linkage gives for that servo angle, truth gimbal."""
+def tvc(axis: str, source: str = "vehicle") -> str:
+    """TVC ``axis`` in pitch/yaw (deg). ``vehicle``: [commanded gimbal, servo crank angle
+    from the PWM, gimbal angle the linkage gives for that servo angle] (one entity: they
+    come from one message); ``truth``: the simulator's gimbal angle."""
     return f"timeseries/tvc/{axis}/{source}"
 
-
-TVC_SOURCES = ("commanded", "servo", "gimbal", "truth")
 
 THROTTLE = "timeseries/edf/throttle"          # [main, roll left, roll right], 0..1
 PWM = "timeseries/edf/pwm"                    # [main, TVC pitch, TVC yaw, roll L, roll R] us
@@ -112,8 +111,7 @@ LINK_LATENCY = "timeseries/link/latency_ms"
 MIRROR_ATTITUDE = "timeseries/mirror/attitude_deg"
 MIRROR_PWM = "timeseries/mirror/pwm_us"
 
-FLIGHT_MODE = "timeseries/state/flight_mode"
-ARMED = "timeseries/state/armed"
+FLIGHT_STATE = "timeseries/state/mode_armed"   # [flight mode number, armed 0/1]
 
 # --- text logs -------------------------------------------------------------------------
 LOG_EVENTS = "log/events"        # flight mode and arm state changes

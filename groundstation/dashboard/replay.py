@@ -335,9 +335,8 @@ class _Replay:
             t = self.times(HEARTBEAT, hb)
             armed = (hb.fields["base_mode"] & 128) != 0
             mode = hb.fields["custom_mode"].astype(np.int64)
-            self.add("heartbeat", t, lambda rec, tk, m: (
-                ch._scalars(rec, P.FLIGHT_MODE, tk, mode[m]),
-                ch._scalars(rec, P.ARMED, tk, armed[m])))
+            self.add("heartbeat", t, lambda rec, tk, m: ch.log_flight_state(
+                rec, tk, mode[m], armed[m]))
             if vtvl:
                 self._mode_text(t, mode, armed)
             else:
