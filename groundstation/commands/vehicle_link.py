@@ -50,13 +50,16 @@ def timeout_option(default: float = 1.0) -> Any:
 
 
 @contextmanager
-def vehicle_connection(url: str, *, wait_s: float = ANSWER_WAIT_S,
+def vehicle_connection(url: str, *, wait_s: float | None = None,
                        heartbeat_hz: float = GCS_HEARTBEAT_HZ) -> Iterator[Any]:
     """Open ``url`` as a ground station and wait until the vehicle answers.
 
     Exits with a one-line error: 2 for a malformed URL or a transport that cannot be
-    opened, 4 when nothing from system 1 arrives within ``wait_s``.
+    opened, 4 when nothing from system 1 arrives within ``wait_s`` (default
+    :data:`ANSWER_WAIT_S`).
     """
+    if wait_s is None:
+        wait_s = ANSWER_WAIT_S
     from groundstation.link.connection import Connection
     from groundstation.link.errors import LinkError, LinkTimeout, LinkUnreachable, LinkUrlError
 
