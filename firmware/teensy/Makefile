@@ -1,7 +1,7 @@
 # vtvl firmware: one entry point for the generated headers, the host build and the
 # Cortex-M7 cross-compile check.
 #
-#   make -C firmware/teensy gen            MAVLink headers + vtvl_params.h into generated/
+#   make -C firmware/teensy gen            MAVLink headers, vtvl_params.h, vtvl_vehicle.h into generated/
 #   make -C firmware/teensy host           CMake host build: unit tests, vtvl_sitl, Teensy-layer check
 #   make -C firmware/teensy test           host build, then run the unit tests
 #   make -C firmware/teensy target-check   core/ with arm-none-eabi-g++ for the Teensy 4.1, size report
@@ -30,6 +30,7 @@ CORE_OBJ := $(patsubst $(FW_DIR)/core/%.cpp,$(TARGET_DIR)/%.o,$(CORE_SRC))
 gen:
 	$(PYTHON) $(FW_DIR)/tools/gen_mavlink.py --out $(GEN)
 	$(PYTHON) $(FW_DIR)/tools/gen_params.py --out $(GEN)
+	$(PYTHON) $(FW_DIR)/tools/gen_vehicle.py --out $(GEN)
 
 host:
 	cmake -S $(FW_DIR)/host -B $(BUILD)/host -DVTVL_GENERATED_DIR=$(GEN) -DVTVL_PYTHON=$(PYTHON)

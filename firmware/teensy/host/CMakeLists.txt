@@ -29,6 +29,7 @@ set(VTVL_PYTHON "${_py}" CACHE FILEPATH "Python with the vtvl package (pymavlink
 
 set(GEN_MAVLINK "${VTVL_GENERATED_DIR}/mavlink/vtvl/mavlink.h")
 set(GEN_PARAMS "${VTVL_GENERATED_DIR}/vtvl_params.h")
+set(GEN_VEHICLE "${VTVL_GENERATED_DIR}/vtvl_vehicle.h")
 add_custom_command(
   OUTPUT "${GEN_MAVLINK}"
   COMMAND "${VTVL_PYTHON}" "${FW_DIR}/tools/gen_mavlink.py" --out "${VTVL_GENERATED_DIR}"
@@ -44,7 +45,14 @@ add_custom_command(
           "${REPO_DIR}/groundstation/vehicle.py"
   WORKING_DIRECTORY "${REPO_DIR}"
   COMMENT "gen_params: gnc_mirror/params.py -> vtvl_params.h")
-add_custom_target(vtvl_generated DEPENDS "${GEN_MAVLINK}" "${GEN_PARAMS}")
+add_custom_command(
+  OUTPUT "${GEN_VEHICLE}"
+  COMMAND "${VTVL_PYTHON}" "${FW_DIR}/tools/gen_vehicle.py" --out "${VTVL_GENERATED_DIR}"
+  COMMAND "${CMAKE_COMMAND}" -E touch "${GEN_VEHICLE}"
+  DEPENDS "${FW_DIR}/tools/gen_vehicle.py" "${REPO_DIR}/groundstation/vehicle.py"
+  WORKING_DIRECTORY "${REPO_DIR}"
+  COMMENT "gen_vehicle: groundstation/vehicle.py -> vtvl_vehicle.h")
+add_custom_target(vtvl_generated DEPENDS "${GEN_MAVLINK}" "${GEN_PARAMS}" "${GEN_VEHICLE}")
 
 set(WARN -Wall -Wextra -Werror)
 
@@ -76,3 +84,24 @@ add_executable(teensy_layer_check ${TEENSY_SOURCES} "${FW_DIR}/stand_in/stand_in
 target_include_directories(teensy_layer_check PRIVATE "${FW_DIR}/stand_in" "${FW_DIR}/teensy")
 target_link_libraries(teensy_layer_check PRIVATE vtvl_core)
 target_compile_options(teensy_layer_check PRIVATE ${WARN})
+
+# --- GNC cross-check replay and core bench (tests/firmware/test_fw_crosscheck.py) --------
+# vtvl_replay runs the core at its shipped precision (core/gnc_real.h); vtvl_replay_f32
+# rebuilds the GNC sources with every quantity float32 to measure what that would cost.
+add_executable(vtvl_replay replay_main.cpp)
+target_link_libraries(vtvl_replay PRIVATE vtvl_core)
+target_compile_options(vtvl_replay PRIVATE ${WARN})
+
+set(GNC_SOURCES ahrs mekf calibration navigation pid control linkage mixer modes
+    flight_software param_store)
+list(TRANSFORM GNC_SOURCES PREPEND "${FW_DIR}/core/")
+list(TRANSFORM GNC_SOURCES APPEND ".cpp")
+add_library(vtvl_gnc_f32 STATIC ${GNC_SOURCES})
+add_dependencies(vtvl_gnc_f32 vtvl_generated)
+target_include_directories(vtvl_gnc_f32 PUBLIC "${FW_DIR}/core")
+target_include_directories(vtvl_gnc_f32 SYSTEM PUBLIC "${VTVL_GENERATED_DIR}")
+target_compile_definitions(vtvl_gnc_f32 PUBLIC VTVL_GNC_FLOAT32)
+target_compile_options(vtvl_gnc_f32 PRIVATE ${WARN})
+add_executable(vtvl_replay_f32 replay_main.cpp)
+target_link_libraries(vtvl_replay_f32 PRIVATE vtvl_gnc_f32)
+target_compile_options(vtvl_replay_f32 PRIVATE ${WARN})

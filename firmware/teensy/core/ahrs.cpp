@@ -1,0 +1,105 @@
+#include "ahrs.h"
+
+#include <cmath>
+
+namespace vtvl {
+namespace gnc {
+
+EQuat quat_from_accel(const EVec3& a, est_t yaw_rad) {
+    const est_t ax = a[0], ay = a[1], az = a[2];
+    const est_t n = std::sqrt(ax * ax + ay * ay + az * az);
+    EQuat swing{{1, 0, 0, 0}};
+    if ((n > static_cast<est_t>(1e-9)) && std::isfinite(n)) {
+        const est_t ux = ax / n, uy = ay / n, uz = az / n;
+        if (ux < static_cast<est_t>(-1.0 + 1e-9)) {
+            swing = {{0, 0, 1, 0}};
+        } else {
+            swing = qnormalize({{static_cast<est_t>(1.0) + ux, 0, uz, -uy}});
+        }
+    }
+    const est_t h = static_cast<est_t>(0.5) * yaw_rad;
+    const EQuat heading{{std::cos(h), 0, 0, std::sin(h)}};
+    return qnormalize(qmul(heading, qmul(kQUp, swing)));
+}
+
+void ImuPreFilter::configure(est_t sample_dt_s, est_t gyro_cutoff_hz, est_t accel_cutoff_hz,
+                             const AxisMapping& m) {
+    mapping = m;
+    gyro_on_ = gyro_cutoff_hz > 0;
+    accel_on_ = accel_cutoff_hz > 0;
+    gyro_lp_ = LowPass3{};
+    accel_lp_ = LowPass3{};
+    if (gyro_on_) gyro_lp_.configure(gyro_cutoff_hz, sample_dt_s);
+    if (accel_on_) accel_lp_.configure(accel_cutoff_hz, sample_dt_s);
+}
+
+void ImuPreFilter::apply(const EVec3& gyro_sensor, const EVec3& accel_sensor, EVec3& gyro,
+                         EVec3& accel) {
+    EVec3 g = sensor_to_body(gyro_sensor, mapping);
+    const EVec3 a = sensor_to_body(accel_sensor, mapping);
+    const EVec3& b = gyro_bias_rad_s;
+    g = {{g[0] - b[0], g[1] - b[1], g[2] - b[2]}};
+    gyro = gyro_on_ ? gyro_lp_.update(g) : g;
+    accel = accel_on_ ? accel_lp_.update(a) : a;
+}
+
+const EQuat& Madgwick::update(const EVec3& gyro, const EVec3& accel, est_t dt_s) {
+    est_t q1 = q[0], q2 = q[1], q3 = q[2], q4 = q[3];
+    const est_t gx = gyro[0], gy = gyro[1], gz = gyro[2];
+    est_t ax = accel[0], ay = accel[1], az = accel[2];
+    if (!(std::isfinite(gx) && std::isfinite(gy) && std::isfinite(gz) && std::isfinite(dt_s) &&
+          dt_s > 0)) {
+        accel_used = false;
+        accel_error_rad = NAN;
+        return q;
+    }
+    const est_t h = static_cast<est_t>(0.5);
+    est_t qd1 = h * (-q2 * gx - q3 * gy - q4 * gz);
+    est_t qd2 = h * (q1 * gx + q3 * gz - q4 * gy);
+    est_t qd3 = h * (q1 * gy - q2 * gz + q4 * gx);
+    est_t qd4 = h * (q1 * gz + q2 * gy - q3 * gx);
+
+    const est_t n = std::sqrt(ax * ax + ay * ay + az * az);
+    bool use_accel = n > static_cast<est_t>(1e-9) && std::isfinite(n);
+    if (use_accel) {
+        const est_t inv = static_cast<est_t>(1.0) / n;
+        ax *= inv;
+        ay *= inv;
+        az *= inv;
+        const est_t f1 = 2 * (q2 * q4 - q1 * q3) - ax;
+        const est_t f2 = 2 * (q1 * q2 + q3 * q4) - ay;
+        const est_t f3 = 2 * (h - q2 * q2 - q3 * q3) - az;
+        const est_t fn = h * std::sqrt(f1 * f1 + f2 * f2 + f3 * f3);
+        accel_error_rad = 2 * std::asin(fn < 1 ? fn : static_cast<est_t>(1));
+        const est_t s1 = -2 * q3 * f1 + 2 * q2 * f2;
+        const est_t s2 = 2 * q4 * f1 + 2 * q1 * f2 - 4 * q2 * f3;
+        const est_t s3 = -2 * q1 * f1 + 2 * q4 * f2 - 4 * q3 * f3;
+        const est_t s4 = 2 * q2 * f1 + 2 * q3 * f2;
+        const est_t sn = std::sqrt(s1 * s1 + s2 * s2 + s3 * s3 + s4 * s4);
+        if (sn > static_cast<est_t>(1e-12)) {
+            const est_t k = beta / sn;
+            qd1 -= k * s1;
+            qd2 -= k * s2;
+            qd3 -= k * s3;
+            qd4 -= k * s4;
+        } else {
+            use_accel = false;
+        }
+    } else {
+        accel_error_rad = NAN;
+    }
+    accel_used = use_accel;
+    q1 += qd1 * dt_s;
+    q2 += qd2 * dt_s;
+    q3 += qd3 * dt_s;
+    q4 += qd4 * dt_s;
+    const est_t qn = std::sqrt(q1 * q1 + q2 * q2 + q3 * q3 + q4 * q4);
+    if (qn > static_cast<est_t>(1e-12) && std::isfinite(qn)) {
+        const est_t inv = static_cast<est_t>(1.0) / qn;
+        q = {{q1 * inv, q2 * inv, q3 * inv, q4 * inv}};
+    }
+    return q;
+}
+
+}  // namespace gnc
+}  // namespace vtvl

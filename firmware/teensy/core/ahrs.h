@@ -1,0 +1,69 @@
+// AHRS (groundstation/gnc_mirror/ahrs.py): sensor-to-body mapping, the IMU pre-filter
+// (bias, low-pass) and Madgwick's IMU-only filter in the paper's frames, initialised from
+// the accelerometer at rest (never the identity: VEHICLE.md defects 1 and 2).
+#pragma once
+
+#include "filters.h"
+#include "gnc_real.h"
+#include "quat.h"
+
+namespace vtvl {
+namespace gnc {
+
+// A signed axis permutation: body axis i = sign_i * sensor axis index_i.
+struct AxisMapping {
+    uint8_t index[3];
+    int8_t sign[3];
+};
+inline constexpr AxisMapping kMappingIdentity{{0, 1, 2}, {1, 1, 1}};          // SIL/HIL
+inline constexpr AxisMapping kMappingReferenceBoard{{2, 0, 1}, {1, 1, 1}};    // MPU-9250 plate
+
+inline EVec3 sensor_to_body(const EVec3& v, const AxisMapping& m) {
+    return {{m.sign[0] * v[m.index[0]], m.sign[1] * v[m.index[1]], m.sign[2] * v[m.index[2]]}};
+}
+
+// Attitude whose body "up" matches a resting accelerometer reading, heading yaw_rad.
+EQuat quat_from_accel(const EVec3& accel_m_s2, est_t yaw_rad = 0);
+
+// Sensor axes -> body axes, gyro bias removed, first-order low-pass on both.
+// A cutoff <= 0 means no filtering (Python's None).
+class ImuPreFilter {
+ public:
+    void configure(est_t sample_dt_s, est_t gyro_cutoff_hz, est_t accel_cutoff_hz,
+                   const AxisMapping& mapping = kMappingIdentity);
+    void set_gyro_bias(const EVec3& b) { gyro_bias_rad_s = b; }
+    void reset() {
+        gyro_lp_.reset();
+        accel_lp_.reset();
+    }
+    void apply(const EVec3& gyro_sensor, const EVec3& accel_sensor, EVec3& gyro, EVec3& accel);
+
+    AxisMapping mapping = kMappingIdentity;
+    EVec3 gyro_bias_rad_s{};
+
+ private:
+    bool gyro_on_ = false, accel_on_ = false;
+    LowPass3 gyro_lp_, accel_lp_;
+};
+
+class Madgwick {
+ public:
+    explicit Madgwick(est_t beta_ = static_cast<est_t>(0.08)) : beta(beta_) {}
+    void init_from_accel(const EVec3& accel, est_t yaw_rad = 0) {
+        q = quat_from_accel(accel, yaw_rad);
+        initialised = true;
+    }
+    void reset(const EQuat& q0 = kQUp) { q = qnormalize(q0); }
+    const EQuat& update(const EVec3& gyro, const EVec3& accel, est_t dt_s);
+
+    est_t beta;
+    est_t gravity_m_s2 = static_cast<est_t>(9.80665);
+    // accel_reject_m_s2 is math.inf in the mirror (the paper's behaviour: always correct)
+    EQuat q = kQUp;
+    bool accel_used = false;
+    est_t accel_error_rad = NAN;
+    bool initialised = false;
+};
+
+}  // namespace gnc
+}  // namespace vtvl

@@ -1,0 +1,40 @@
+// Rest calibration (groundstation/gnc_mirror/calibration.py): gyro bias and level from
+// consecutive at-rest samples; motion restarts the accumulation.
+#pragma once
+
+#include "gnc_real.h"
+#include "quat.h"
+
+namespace vtvl {
+namespace gnc {
+
+class RestCalibrator {
+ public:
+    void start(int samples_required);
+    // One body-axes sample; whether it was accepted as at rest.
+    bool add(const EVec3& gyro, const EVec3& accel);
+    EVec3 gyro_bias_rad_s() const;
+    EVec3 accel_mean_m_s2() const;
+    EQuat level_q(est_t yaw_rad = 0) const;
+    est_t tilt_rad() const;
+
+    int samples_required = 1000;
+    est_t gyro_rest_max_rad_s = static_cast<est_t>(5.0 * kDegToRad);
+    est_t accel_rest_tol_m_s2 = static_cast<est_t>(0.5);
+    est_t accel_dir_tol_rad = static_cast<est_t>(5.0 * kDegToRad);
+    est_t gyro_dev_max_rad_s = static_cast<est_t>(1.5 * kDegToRad);
+    est_t gravity_m_s2 = static_cast<est_t>(9.80665);
+    int count = 0;
+    int restarts = 0;
+    bool done = false;
+    const char* last_reason = "";
+
+ private:
+    const char* rest_violation(const EVec3& g, const EVec3& a) const;
+    void clear();
+    est_t g_[3] = {0, 0, 0};
+    est_t a_[3] = {0, 0, 0};
+};
+
+}  // namespace gnc
+}  // namespace vtvl

@@ -1,0 +1,612 @@
+#include "flight_software.h"
+
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+
+#include "geo.h"
+#include "text.h"
+#include "vtvl_params.h"
+
+namespace vtvl {
+namespace gnc {
+
+namespace {
+
+inline double pv(const ParamStore& p, uint16_t i) { return static_cast<double>(p.value(i)); }
+
+bool finite_imu(const ImuSample& s) {
+    for (int i = 0; i < 3; ++i) {
+        if (!std::isfinite(s.gyro_rad_s[i]) || !std::isfinite(s.accel_m_s2[i])) return false;
+    }
+    return true;
+}
+
+EVec3 widen(const Vec3& v) { return {{v[0], v[1], v[2]}}; }
+
+void set_reason(CmdResult& r, bool ok, const char* text) {
+    r.ok = ok;
+    copy_text(r.reason, sizeof(r.reason), text);
+}
+
+const char* const kFailsafeNames[6] = {"IMU_STALE", "LINK_LOST", "TILT", "LOW_BATTERY",
+                                       "GNSS_LOST", "TOF_INVALID"};
+
+}  // namespace
+
+FlightSoftware::FlightSoftware() : params_(params::kTable, params::kCount) {
+    failsafe.reset();
+    build_estimators();
+    apply_params();
+    state.actuators = mixer.safe();
+}
+
+// ------------------------------------------------------------------ configuration
+
+void FlightSoftware::build_estimators() {
+    using namespace params;
+    const ParamStore& p = params_;
+    est_key_[0] = p.value(LOOP_FAST_HZ);
+    est_key_[1] = p.value(AHRS_TYPE);
+    est_key_[2] = p.value(IMU_GYRO_LPF_HZ);
+    est_key_[3] = p.value(IMU_ACC_LPF_HZ);
+    fast_hz_ = static_cast<int>(p.value(LOOP_FAST_HZ));
+    dt_s_ = static_cast<est_t>(1.0 / fast_hz_);
+    const EVec3 bias = prefilter.gyro_bias_rad_s;  // kept across a rebuild
+    prefilter.configure(dt_s_, static_cast<est_t>(pv(p, IMU_GYRO_LPF_HZ)),
+                        static_cast<est_t>(pv(p, IMU_ACC_LPF_HZ)), prefilter.mapping);
+    if (have_est_) prefilter.set_gyro_bias(bias);
+    const bool old_init = have_est_ && ahrs_initialised();
+    const EQuat old_q = ahrs_q();
+    ahrs_type_ = static_cast<int>(p.value(AHRS_TYPE));
+    if (ahrs_type_ == 1) {
+        mekf = Mekf();
+        mekf_acc_noise_ground_ = mekf.accel_noise_m_s2;
+        if (old_init) {
+            mekf.reset(old_q);
+            mekf.initialised = true;
+        }
+    } else {
+        madgwick = Madgwick(static_cast<est_t>(pv(p, AHRS_BETA)));
+        if (old_init) {
+            madgwick.reset(old_q);
+            madgwick.initialised = true;
+        }
+    }
+    have_est_ = true;
+}
+
+void FlightSoftware::apply_params() {
+    using namespace params;
+    const ParamStore& p = params_;
+    if (p.value(LOOP_FAST_HZ) != est_key_[0] || p.value(AHRS_TYPE) != est_key_[1] ||
+        p.value(IMU_GYRO_LPF_HZ) != est_key_[2] || p.value(IMU_ACC_LPF_HZ) != est_key_[3]) {
+        build_estimators();
+    }
+    estimator_gains();
+    slow_div_ = static_cast<int>(p.value(LOOP_SLOW_DIV));
+    dt_slow_s_ = dt_s_ * slow_div_;
+    nav.configure(p);
+    attitude.configure(p);
+    altitude.configure(p);
+    position.configure(p);
+    mixer.configure(p);
+    failsafe.configure(p);
+    imu_timeout_us_ = pv(p, FS_IMU_TIMEOUT) * 1e6;
+    link_timeout_us_ = pv(p, FS_LINK_TIMEOUT) * 1e6;
+    cos_conv_ = std::cos(pv(p, AHRS_CONV_ERR));
+    conv_time_us_ = pv(p, AHRS_CONV_TIME) * 1e6;
+}
+
+// Accelerometer trust of the AHRS: the paper's on the ground, low in flight (thrust-borne,
+// the accelerometer reads the thrust's specific force, not gravity). Called on every
+// parameter change and every mode change.
+void FlightSoftware::estimator_gains() {
+    using namespace params;
+    if (ahrs_type_ == 1) {
+        mekf.accel_noise_m_s2 =
+            flying_ ? static_cast<est_t>(pv(params_, MEKF_ACC_N_FLT)) : mekf_acc_noise_ground_;
+    } else {
+        madgwick.beta = static_cast<est_t>(flying_ ? pv(params_, AHRS_BETA_FLT)
+                                                   : pv(params_, AHRS_BETA));
+    }
+}
+
+bool FlightSoftware::set_param(uint16_t index, float value, Reason& why) {
+    if (!params_.set(index, value, state.armed, why)) return false;
+    apply_params();
+    return true;
+}
+
+// ------------------------------------------------------------------ events
+
+void FlightSoftware::event(uint8_t severity, const char* text) {
+    const size_t slot = (ev_head_ + ev_count_) % kMaxEvents;
+    StatusText& e = events_[slot];
+    e.time_us = state.time_us;
+    e.severity = severity;
+    copy_text(e.text, sizeof(e.text), text);
+    if (ev_count_ < kMaxEvents) {
+        ++ev_count_;
+    } else {
+        ev_head_ = (ev_head_ + 1) % kMaxEvents;  // full: the oldest goes
+    }
+}
+
+bool FlightSoftware::pop_event(StatusText& out) {
+    if (ev_count_ == 0) return false;
+    out = events_[ev_head_];
+    ev_head_ = (ev_head_ + 1) % kMaxEvents;
+    --ev_count_;
+    return true;
+}
+
+// ------------------------------------------------------------------ commands
+
+bool FlightSoftware::link_ok() const {
+    return state.last_link_us != kNever &&
+           static_cast<double>(state.time_us - state.last_link_us) <= link_timeout_us_;
+}
+
+bool FlightSoftware::imu_healthy() const {
+    return state.last_imu_us != kNever &&
+           static_cast<double>(state.time_us - state.last_imu_us) <= imu_timeout_us_;
+}
+
+int FlightSoftware::prearm_failures(char* out, size_t len) const {
+    const FlightState& st = state;
+    PrearmInputs in{imu_healthy(), (st.estimator_flags & kEstAhrsConverged) != 0,
+                    static_cast<double>(st.tilt_rad), static_cast<double>(st.setpoint.throttle),
+                    st.has_battery, st.battery_v, link_ok(), st.calibrating};
+    return gnc::prearm_failures(in, params_, out, len);
+}
+
+CmdResult FlightSoftware::arm() {
+    CmdResult r;
+    if (state.mode != FlightMode::DISARMED) {
+        if (state.mode == FlightMode::KILL) {
+            std::snprintf(r.reason, sizeof(r.reason), "cannot arm in %s", mode_name(state.mode));
+        } else {
+            copy_text(r.reason, sizeof(r.reason), "already armed");
+        }
+        return r;
+    }
+    char fails[140];
+    if (prearm_failures(fails, sizeof(fails)) > 0) {
+        std::snprintf(r.reason, sizeof(r.reason), "arming refused: %s", fails);
+        event(kWarning, r.reason);
+        return r;
+    }
+    set_mode_internal(FlightMode::ARMED_IDLE, "armed");
+    set_reason(r, true, "armed");
+    return r;
+}
+
+CmdResult FlightSoftware::disarm(bool force) {
+    CmdResult r;
+    if (state.mode == FlightMode::DISARMED) {
+        set_reason(r, true, "already disarmed");
+        return r;
+    }
+    if (is_flying(state.mode) && !force) {
+        std::snprintf(r.reason, sizeof(r.reason), "refusing to disarm in %s: land first or force",
+                      mode_name(state.mode));
+        return r;
+    }
+    set_mode_internal(FlightMode::DISARMED, "disarmed");
+    set_reason(r, true, "disarmed");
+    return r;
+}
+
+void FlightSoftware::kill(const char* reason) {
+    set_mode_internal(FlightMode::KILL, reason, kCritical);
+}
+
+CmdResult FlightSoftware::set_mode(int mode_in) {
+    CmdResult r;
+    if (mode_in < 0 || mode_in >= kModeCount) {
+        std::snprintf(r.reason, sizeof(r.reason), "unknown flight mode %d", mode_in);
+        return r;
+    }
+    const FlightMode mode = static_cast<FlightMode>(mode_in);
+    if (mode == FlightMode::KILL) {
+        kill();
+        set_reason(r, true, "killed");
+        return r;
+    }
+    if (mode == FlightMode::DISARMED) return disarm();
+    if (mode == FlightMode::ARMED_IDLE && state.mode == FlightMode::DISARMED) return arm();
+    const char* why = "";
+    if (!check_mode_change(state.mode, mode, nav.gnss_valid(), nav.tof_valid(), why)) {
+        std::snprintf(r.reason, sizeof(r.reason), "%s refused: %s", mode_name(mode), why);
+        return r;
+    }
+    char text[40];
+    std::snprintf(text, sizeof(text), "mode %s", mode_name(mode));
+    set_mode_internal(mode, text);
+    set_reason(r, true, text);
+    return r;
+}
+
+void FlightSoftware::set_setpoint(const Setpoint& sp) {
+    Setpoint& cur = state.setpoint;
+    const uint16_t m = sp.mask;
+    if (m & kSpAttitudeQuat) {
+        cur.q = sp.q;
+    } else if (m & kSpAttitudeEuler) {
+        cur.q = from_display_angles(sp.roll_rad, sp.pitch_rad, sp.yaw_rad);
+    }
+    if (m & (kSpAttitudeQuat | kSpAttitudeEuler)) {
+        const EVec3 a = display_angles(cur.q);
+        cur.roll_rad = a[0];
+        cur.pitch_rad = a[1];
+        cur.yaw_rad = a[2];
+    }
+    if ((m & kSpAltitude) && std::isfinite(sp.alt_m)) cur.alt_m = sp.alt_m;
+    if ((m & kSpPosition) && std::isfinite(sp.east_m) && std::isfinite(sp.north_m)) {
+        cur.east_m = sp.east_m;
+        cur.north_m = sp.north_m;
+    }
+    if ((m & kSpThrottle) && std::isfinite(sp.throttle)) {
+        const est_t t = sp.throttle < 0 ? 0 : sp.throttle;
+        cur.throttle = t > 1 ? 1 : t;
+    }
+    cur.mask = static_cast<uint16_t>(cur.mask | m);
+}
+
+CmdResult FlightSoftware::calibrate(bool gyro, bool level) {
+    CmdResult r;
+    if (state.mode != FlightMode::DISARMED) {
+        set_reason(r, false, "calibration only while disarmed");
+        return r;
+    }
+    if (!(gyro || level)) {
+        set_reason(r, false, "nothing to calibrate");
+        return r;
+    }
+    // Python's round() is round-half-even, as nearbyint in the default rounding mode
+    const double n = std::nearbyint(pv(params_, params::CAL_TIME) * fast_hz_);
+    calibrator.start(n < 1 ? 1 : static_cast<int>(n));
+    cal_gyro_ = gyro;
+    cal_level_ = level;
+    state.calibrating = true;
+    state.estimator_flags = static_cast<uint16_t>(state.estimator_flags & ~kEstCalibrated);
+    event(kInfo, "calibration started: keep the vehicle still");
+    set_reason(r, true, "calibration started");
+    return r;
+}
+
+// ------------------------------------------------------------------ mode changes
+
+void FlightSoftware::set_mode_internal(FlightMode mode, const char* text, uint8_t severity) {
+    FlightState& st = state;
+    const FlightMode old = st.mode;
+    if (mode == old) return;
+    st.mode = mode;
+    st.armed = !(mode == FlightMode::DISARMED || mode == FlightMode::KILL);
+    flying_ = is_flying(mode);
+    estimator_gains();
+    if (mode == FlightMode::DISARMED || mode == FlightMode::KILL) {
+        st.actuators = mixer.safe();
+        st.thrust_sp = 0;
+    }
+    const bool old_flying = is_flying(old);
+    if (flying_ && !old_flying) attitude.reset();
+    Setpoint& sp = st.setpoint;
+    auto holdish = [](FlightMode m) {
+        return m == FlightMode::ALT_HOLD || m == FlightMode::POS_HOLD || m == FlightMode::LAND;
+    };
+    if (holdish(mode) && !holdish(old)) {
+        if (old_flying) sp.alt_m = st.alt_m;
+        altitude.reset();
+        altitude.pid.reset(0);
+    }
+    if ((mode == FlightMode::POS_HOLD || mode == FlightMode::LAND) &&
+        old != FlightMode::POS_HOLD) {
+        sp.east_m = st.pos_enu_m[0];
+        sp.north_m = st.pos_enu_m[1];
+        position.reset();
+    }
+    if (mode == FlightMode::LAND) {
+        sp.alt_m = st.alt_m;
+        land_since_us_ = kNever;
+    }
+    event(severity, text);
+}
+
+// ------------------------------------------------------------------ the loop
+
+ActuatorPwm FlightSoftware::step(int64_t now_us, const ImuSample* imu, const TofSample* tof,
+                                 const GnssSample* gnss, const PowerSample* power) {
+    FlightState& st = state;
+    st.time_us = now_us;
+    ++st.step_count;
+    const est_t dt = dt_s_;
+
+    // 1-2. read IMU -> pre-filter -> AHRS -> navigation predict
+    if (imu != nullptr && finite_imu(*imu)) {
+        const int64_t t_imu = static_cast<int64_t>(imu->time_us);
+        est_t dt_imu = prev_imu_sample_us_ != kNever
+                           ? static_cast<est_t>(t_imu - prev_imu_sample_us_) * static_cast<est_t>(1e-6)
+                           : dt;
+        if (!(0 < dt_imu && dt_imu <= static_cast<est_t>(0.05))) dt_imu = dt;
+        prev_imu_sample_us_ = t_imu;
+        st.last_imu_us = now_us;
+        EVec3 gyro, accel;
+        prefilter.apply(widen(imu->gyro_rad_s), widen(imu->accel_m_s2), gyro, accel);
+        if (!ahrs_initialised()) {
+            if (ahrs_type_ == 1) {
+                mekf.init_from_accel(accel);
+            } else {
+                madgwick.init_from_accel(accel);
+            }
+        }
+        if (st.calibrating) calibration_sample(*imu);
+        const EQuat q = ahrs_type_ == 1 ? mekf.update(gyro, accel, dt_imu)
+                                        : madgwick.update(gyro, accel, dt_imu);
+        st.q = q;
+        st.rates_body_rad_s = gyro;
+        st.accel_body_m_s2 = accel;
+        nav.predict(q, accel, dt_imu);
+        const est_t up_z = 2 * (q[1] * q[3] - q[0] * q[2]);
+        st.tilt_rad = std::acos(up_z >= -1 && up_z <= 1 ? up_z : (up_z > 0 ? 1 : -1));
+        if (!st.armed) convergence(now_us, q, accel);
+    }
+
+    // pending slow-loop inputs (latest wins)
+    if (tof != nullptr) {
+        pending_tof_ = *tof;
+        has_pending_tof_ = true;
+    }
+    if (gnss != nullptr) {
+        pending_gnss_ = *gnss;
+        has_pending_gnss_ = true;
+    }
+    if (power != nullptr) {
+        pending_power_ = *power;
+        has_pending_power_ = true;
+    }
+
+    // 3. slow loop
+    if (st.step_count % static_cast<uint64_t>(slow_div_) == 0) slow_loop(now_us);
+
+    // 4-5. control and mixing
+    const FlightMode mode = st.mode;
+    MixerOutput out;
+    if (flying_) {
+        ctl_t u[3];
+        attitude.update(st.q, st.q_sp, st.rates_body_rad_s, static_cast<ctl_t>(dt), u,
+                        st.attitude);
+        out = mixer.mix(u[0], u[1], u[2], st.thrust_sp);
+    } else if (mode == FlightMode::ARMED_IDLE) {
+        out = mixer.idle();
+    } else {
+        out = mixer.safe();
+    }
+
+    // 6. failsafes: every step, sample or not
+    bool has_action = false;
+    FlightMode action = mode;
+    char reason[64];
+    const uint16_t flags = failsafe.update(
+        now_us, mode, st.last_imu_us, st.last_link_us, static_cast<double>(st.tilt_rad),
+        st.has_battery, st.battery_v, st.last_gnss_us, st.last_tof_us, has_action, action,
+        reason, sizeof(reason));
+    if (flags != st.failsafe_flags) {
+        const uint16_t fresh = static_cast<uint16_t>(flags & ~st.failsafe_flags);
+        if (fresh) {
+            char text[51];
+            copy_text(text, sizeof(text), "failsafe: ");
+            bool first = true;
+            for (int b = 0; b < 6; ++b) {
+                if (!(fresh & (1u << b))) continue;
+                const size_t used = std::strlen(text);
+                std::snprintf(text + used, sizeof(text) - used, "%s%s", first ? "" : ", ",
+                              kFailsafeNames[b]);
+                first = false;
+            }
+            event(kWarning, text);
+        }
+        st.failsafe_flags = flags;
+    }
+    if (st.last_imu_us != kNever &&
+        static_cast<double>(now_us - st.last_imu_us) <= imu_timeout_us_) {
+        st.estimator_flags = static_cast<uint16_t>(st.estimator_flags | kEstImuHealthy);
+    } else {
+        st.estimator_flags = static_cast<uint16_t>(st.estimator_flags & ~kEstImuHealthy);
+    }
+    if (has_action && action != mode) {
+        if (action == FlightMode::KILL) {
+            set_mode_internal(FlightMode::KILL, reason, kEmergency);
+            out = mixer.safe();
+        } else {
+            set_mode_internal(action, reason, kCritical);
+        }
+    }
+
+    // 7. outputs
+    st.actuators = out;
+    return out.pwm;
+}
+
+// ------------------------------------------------------------------ pieces
+
+void FlightSoftware::convergence(int64_t now_us, const EQuat& q, const EVec3& a) {
+    const est_t ax = a[0], ay = a[1], az = a[2];
+    const est_t n = std::sqrt(ax * ax + ay * ay + az * az);
+    const est_t w = q[0], x = q[1], y = q[2], z = q[3];
+    const est_t ux = 2 * (x * z - w * y), uy = 2 * (y * z + w * x), uz = 1 - 2 * (x * x + y * y);
+    FlightState& st = state;
+    if (n > static_cast<est_t>(1e-6) &&
+        static_cast<double>(ux * ax + uy * ay + uz * az) >= cos_conv_ * static_cast<double>(n)) {
+        if (conv_since_us_ == kNever) conv_since_us_ = now_us;
+        if (static_cast<double>(now_us - conv_since_us_) >= conv_time_us_) {
+            st.estimator_flags = static_cast<uint16_t>(st.estimator_flags | kEstAhrsConverged);
+        }
+    } else {
+        conv_since_us_ = kNever;
+        st.estimator_flags = static_cast<uint16_t>(st.estimator_flags & ~kEstAhrsConverged);
+    }
+}
+
+void FlightSoftware::calibration_sample(const ImuSample& imu) {
+    RestCalibrator& cal = calibrator;
+    cal.add(sensor_to_body(widen(imu.gyro_rad_s), prefilter.mapping),
+            sensor_to_body(widen(imu.accel_m_s2), prefilter.mapping));
+    if (!cal.done) return;
+    FlightState& st = state;
+    st.calibrating = false;
+    char text[160];
+    copy_text(text, sizeof(text), "calibration done: ");
+    if (cal_gyro_) {
+        const EVec3 b = cal.gyro_bias_rad_s();
+        prefilter.set_gyro_bias(b);
+        prefilter.reset();
+        const size_t used = std::strlen(text);
+        std::snprintf(text + used, sizeof(text) - used, "gyro bias (%.3f, %.3f, %.3f) deg/s",
+                      static_cast<double>(b[0]) * kRadToDeg, static_cast<double>(b[1]) * kRadToDeg,
+                      static_cast<double>(b[2]) * kRadToDeg);
+    }
+    // The attitude integrated during the calibration used the uncorrected gyro: restart
+    // the AHRS from the mean resting accelerometer, heading zero as at power-on, for a
+    // gyro calibration as for a level one.
+    const EQuat lq = cal.level_q();
+    if (ahrs_type_ == 1) {
+        mekf.reset(lq);
+        mekf.initialised = true;
+    } else {
+        madgwick.reset(lq);
+        madgwick.initialised = true;
+    }
+    conv_since_us_ = kNever;
+    if (cal_level_) {
+        const size_t used = std::strlen(text);
+        std::snprintf(text + used, sizeof(text) - used, "%slevel tilt %.2f deg",
+                      cal_gyro_ ? ", " : "", static_cast<double>(cal.tilt_rad()) * kRadToDeg);
+    }
+    st.estimator_flags = static_cast<uint16_t>(st.estimator_flags | kEstCalibrated);
+    event(kInfo, text);
+}
+
+void FlightSoftware::slow_loop(int64_t now_us) {
+    using namespace params;
+    FlightState& st = state;
+    const est_t dts = dt_slow_s_;
+    const EQuat q = st.q;
+    if (has_pending_power_) {
+        has_pending_power_ = false;
+        if (std::isfinite(pending_power_.voltage_v)) {
+            st.battery_v = pending_power_.voltage_v;
+            st.has_battery = true;
+            mixer.set_battery(true, st.battery_v);
+        }
+    }
+    if (has_pending_tof_) {
+        has_pending_tof_ = false;
+        if (nav.update_tof(pending_tof_, q)) st.last_tof_us = now_us;
+    }
+    if (has_pending_gnss_) {
+        has_pending_gnss_ = false;
+        const GnssSample& g = pending_gnss_;
+        if (g.fix && std::isfinite(g.lat_deg) && std::isfinite(g.lon_deg)) {
+            if (!st.has_home && !st.armed) {
+                st.has_home = true;
+                st.gnss_home_deg[0] = g.lat_deg;
+                st.gnss_home_deg[1] = g.lon_deg;
+            }
+            if (st.has_home) {
+                double e, n;
+                enu_from_geodetic(g.lat_deg, g.lon_deg, st.gnss_home_deg[0], st.gnss_home_deg[1],
+                                  e, n);
+                if (nav.update_gnss(static_cast<est_t>(e), static_cast<est_t>(n),
+                                    static_cast<int64_t>(g.time_us), q)) {
+                    st.last_gnss_us = now_us;
+                }
+            }
+        }
+    }
+    st.pos_enu_m = nav.pos_enu_m();
+    st.vel_enu_m_s = nav.vel_enu_m_s();
+    st.alt_m = nav.alt_m();
+    st.climb_m_s = nav.climb_m_s();
+
+    uint16_t f = st.estimator_flags & (kEstImuHealthy | kEstAhrsConverged | kEstCalibrated);
+    if (nav.tof_valid()) f |= kEstTofValid;
+    if (nav.gnss_valid()) f |= kEstGnssValid;
+    if (nav.tof_rejected) f |= kEstTofRejected;
+    if (nav.gnss_rejected) f |= kEstGnssRejected;
+    if (ahrs_type_ == 1) f |= kEstMekf;
+    st.estimator_flags = f;
+
+    const FlightMode mode = st.mode;
+    Setpoint& sp = st.setpoint;
+    st.outer_saturation = 0;
+    if (mode == FlightMode::ATTITUDE) {
+        st.q_sp = sp.q;
+        const ctl_t thr_max = params_.value(THR_MAX);
+        const ctl_t t = static_cast<ctl_t>(sp.throttle);
+        st.thrust_sp = t < thr_max ? t : thr_max;
+    } else if (mode == FlightMode::ALT_HOLD || mode == FlightMode::POS_HOLD ||
+               mode == FlightMode::LAND) {
+        // LAND near the ground (legs touching or about to): level, no position loop --
+        // tilting the thrust with the legs on the pad drags the vehicle over its legs.
+        const bool near_ground =
+            mode == FlightMode::LAND && st.alt_m < static_cast<est_t>(pv(params_, LAND_ALT_DET));
+        if (mode == FlightMode::LAND) {
+            const est_t a = sp.alt_m - static_cast<est_t>(pv(params_, LAND_SPEED)) * dts;
+            sp.alt_m = a > static_cast<est_t>(-0.5) ? a : static_cast<est_t>(-0.5);
+        }
+        if (near_ground) {
+            position.reset();
+            st.tilt_sp_en_rad[0] = st.tilt_sp_en_rad[1] = 0;
+            st.q_sp = from_display_angles(sp.roll_rad, 0, 0);
+        } else if (mode == FlightMode::POS_HOLD ||
+                   (mode == FlightMode::LAND && nav.gnss_valid())) {
+            const ctl_t spv[2] = {static_cast<ctl_t>(sp.east_m), static_cast<ctl_t>(sp.north_m)};
+            const ctl_t pos[2] = {static_cast<ctl_t>(st.pos_enu_m[0]),
+                                  static_cast<ctl_t>(st.pos_enu_m[1])};
+            const ctl_t vel[2] = {static_cast<ctl_t>(st.vel_enu_m_s[0]),
+                                  static_cast<ctl_t>(st.vel_enu_m_s[1])};
+            ctl_t tilt[2];
+            const bool sat = position.update(spv, pos, vel, static_cast<ctl_t>(dts), tilt,
+                                             st.east_info, st.north_info);
+            st.tilt_sp_en_rad[0] = tilt[0];
+            st.tilt_sp_en_rad[1] = tilt[1];
+            if (sat) st.outer_saturation = 64;  // VTVL_SATURATION_TILT_SETPOINT
+            st.q_sp = attitude_from_tilt(tilt[0], tilt[1], sp.roll_rad);
+        } else if (mode == FlightMode::LAND) {
+            st.q_sp = from_display_angles(sp.roll_rad, 0, 0);
+        } else {
+            st.q_sp = sp.q;
+        }
+        bool sat = false;
+        st.thrust_sp = altitude.update(static_cast<ctl_t>(sp.alt_m), static_cast<ctl_t>(st.alt_m),
+                                       static_cast<ctl_t>(st.climb_m_s),
+                                       static_cast<ctl_t>(st.tilt_rad), static_cast<ctl_t>(dts),
+                                       st.alt_info, sat);
+        if (mode == FlightMode::LAND) touchdown(now_us);
+    } else {
+        st.q_sp = sp.q;
+        st.thrust_sp = 0;
+    }
+    ctl_t lo, hi;
+    mixer.roll_limits(st.thrust_sp, lo, hi);
+    attitude.set_roll_limits(lo, hi);
+}
+
+void FlightSoftware::touchdown(int64_t now_us) {
+    FlightState& st = state;
+    if (st.alt_m < static_cast<est_t>(pv(params_, params::LAND_ALT_DET)) &&
+        std::fabs(st.climb_m_s) < static_cast<est_t>(0.1)) {
+        if (land_since_us_ == kNever) land_since_us_ = now_us;
+        if (static_cast<double>(now_us - land_since_us_) >=
+            pv(params_, params::LAND_DET_TIME) * 1e6) {
+            set_mode_internal(FlightMode::DISARMED, "landed: disarmed");
+        }
+    } else {
+        land_since_us_ = kNever;
+    }
+}
+
+}  // namespace gnc
+}  // namespace vtvl

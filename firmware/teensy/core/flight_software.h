@@ -1,0 +1,175 @@
+// The scheduler (groundstation/gnc_mirror/flight_software.py): FlightSoftware::step is
+// one 500 Hz fast-loop period -- read IMU -> pre-filter -> AHRS -> navigation predict ->
+// (every LOOP_SLOW_DIV-th step) slow loop: battery, ToF, GNSS, outer loops, landing ->
+// attitude control -> mixer -> failsafes on every call, sample or not -> PWM.
+// Deterministic in its inputs; all state in FlightState, the mirror's field names.
+// "None" of the mirror is kNever for times and a has_ flag for values.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+
+#include "ahrs.h"
+#include "calibration.h"
+#include "control.h"
+#include "gnc_real.h"
+#include "mekf.h"
+#include "mixer.h"
+#include "modes.h"
+#include "navigation.h"
+#include "param_store.h"
+#include "types.h"
+
+namespace vtvl {
+namespace gnc {
+
+// VTVL_SETPOINT_MASK
+enum SetpointMaskBits : uint16_t {
+    kSpAttitudeQuat = 1,
+    kSpAttitudeEuler = 2,
+    kSpAltitude = 4,
+    kSpPosition = 8,
+    kSpThrottle = 16,
+};
+
+struct Setpoint {
+    EQuat q = kQUp;
+    est_t alt_m = 0, east_m = 0, north_m = 0, throttle = 0;
+    est_t roll_rad = 0, pitch_rad = 0, yaw_rad = 0;
+    uint16_t mask = kSpAttitudeQuat | kSpAltitude | kSpPosition | kSpThrottle;
+};
+
+// MAV_SEVERITY
+enum Severity : uint8_t { kEmergency = 0, kAlert, kCritical, kError, kWarning, kNotice, kInfo,
+                          kDebug };
+
+struct StatusText {
+    int64_t time_us = 0;
+    uint8_t severity = kInfo;
+    char text[51] = {0};
+};
+
+struct FlightState {
+    int64_t time_us = 0;
+    uint64_t step_count = 0;
+    FlightMode mode = FlightMode::DISARMED;
+    bool armed = false;
+    // estimate
+    EQuat q = kQUp;
+    EVec3 rates_body_rad_s{};
+    EVec3 accel_body_m_s2{};
+    EVec3 pos_enu_m{};
+    EVec3 vel_enu_m_s{};
+    est_t alt_m = 0, climb_m_s = 0, tilt_rad = 0;
+    bool has_battery = false;
+    double battery_v = 0;
+    uint16_t estimator_flags = 0;
+    uint16_t failsafe_flags = 0;
+    // guidance / control
+    Setpoint setpoint;
+    EQuat q_sp = kQUp;
+    ctl_t thrust_sp = 0;
+    ctl_t tilt_sp_en_rad[2] = {0, 0};
+    AttitudeInfo attitude;
+    PidInfo alt_info, east_info, north_info;
+    uint8_t outer_saturation = 0;
+    MixerOutput actuators;
+    // timing of the inputs, kNever = never
+    int64_t last_imu_us = kNever, last_link_us = kNever, last_tof_us = kNever,
+            last_gnss_us = kNever;
+    bool has_home = false;
+    double gnss_home_deg[2] = {0, 0};
+    bool calibrating = false;
+
+    uint8_t saturation() const {
+        return static_cast<uint8_t>(actuators.saturation | attitude.saturation | outer_saturation);
+    }
+};
+
+// Result of a command: ok and the reason text (the mirror's (ok, reason) tuples).
+struct CmdResult {
+    bool ok = false;
+    char reason[160] = {0};
+};
+
+class FlightSoftware {
+ public:
+    static constexpr size_t kMaxEvents = 32;  // the mirror's deque(maxlen=32)
+
+    FlightSoftware();
+
+    ActuatorPwm step(int64_t now_us, const ImuSample* imu, const TofSample* tof = nullptr,
+                     const GnssSample* gnss = nullptr, const PowerSample* power = nullptr);
+
+    // commands
+    void on_gcs_heartbeat(int64_t now_us) { state.last_link_us = now_us; }
+    CmdResult arm();
+    CmdResult disarm(bool force = false);
+    void kill(const char* reason = "kill commanded");
+    CmdResult set_mode(int mode);
+    void set_setpoint(const Setpoint& sp);
+    CmdResult calibrate(bool gyro = true, bool level = false);
+    // Refusals keep the old value (ParamStore rules); accepted changes re-apply at once.
+    bool set_param(uint16_t index, float value, Reason& why);
+    int prearm_failures(char* out, size_t len) const;
+
+    // events (status texts), oldest first
+    bool pop_event(StatusText& out);
+    size_t event_count() const { return ev_count_; }
+
+    const ParamStore& params() const { return params_; }
+    ParamStore& params_mut() { return params_; }
+    void apply_params();
+
+    FlightState state;
+    Navigator nav;
+    AttitudeController attitude;
+    AltitudeController altitude;
+    PositionController position;
+    Mixer mixer;
+    FailsafeMonitor failsafe;
+    ImuPreFilter prefilter;
+    Madgwick madgwick;
+    Mekf mekf;
+    RestCalibrator calibrator;
+
+    const EQuat& ahrs_q() const { return ahrs_type_ == 1 ? mekf.q : madgwick.q; }
+    bool ahrs_initialised() const {
+        return ahrs_type_ == 1 ? mekf.initialised : madgwick.initialised;
+    }
+
+ private:
+    void event(uint8_t severity, const char* text);
+    void build_estimators();
+    void estimator_gains();
+    bool link_ok() const;
+    bool imu_healthy() const;
+    void set_mode_internal(FlightMode mode, const char* text, uint8_t severity = kInfo);
+    void convergence(int64_t now_us, const EQuat& q, const EVec3& accel);
+    void calibration_sample(const ImuSample& imu);
+    void slow_loop(int64_t now_us);
+    void touchdown(int64_t now_us);
+
+    ParamStore params_;
+    // estimator key (LOOP_FAST_HZ, AHRS_TYPE, IMU_GYRO_LPF_HZ, IMU_ACC_LPF_HZ)
+    float est_key_[4] = {0, 0, 0, 0};
+    bool have_est_ = false;
+    int fast_hz_ = 500;
+    int ahrs_type_ = 0;
+    est_t mekf_acc_noise_ground_ = static_cast<est_t>(0.5);
+    est_t dt_s_ = static_cast<est_t>(0.002);
+    int slow_div_ = 10;
+    est_t dt_slow_s_ = static_cast<est_t>(0.02);
+    double imu_timeout_us_ = 0, link_timeout_us_ = 0, cos_conv_ = 1, conv_time_us_ = 0;
+    int64_t prev_imu_sample_us_ = kNever, conv_since_us_ = kNever, land_since_us_ = kNever;
+    bool has_pending_tof_ = false, has_pending_gnss_ = false, has_pending_power_ = false;
+    TofSample pending_tof_;
+    GnssSample pending_gnss_;
+    PowerSample pending_power_;
+    bool cal_level_ = false, cal_gyro_ = false, flying_ = false;
+    StatusText events_[kMaxEvents];
+    size_t ev_head_ = 0, ev_count_ = 0;
+};
+
+}  // namespace gnc
+}  // namespace vtvl

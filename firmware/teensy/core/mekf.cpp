@@ -1,0 +1,143 @@
+#include "mekf.h"
+
+#include <cmath>
+
+#include "ahrs.h"
+
+namespace vtvl {
+namespace gnc {
+
+void Mekf::reset_covariance() {
+    for (auto& row : P) {
+        for (est_t& v : row) v = 0;
+    }
+    const est_t sa = init_attitude_sigma_rad * init_attitude_sigma_rad;
+    const est_t sb = init_bias_sigma_rad_s * init_bias_sigma_rad_s;
+    for (int i = 0; i < 3; ++i) {
+        P[i][i] = sa;
+        P[i + 3][i + 3] = sb;
+    }
+}
+
+void Mekf::init_from_accel(const EVec3& accel, est_t yaw_rad) {
+    q = quat_from_accel(accel, yaw_rad);
+    reset_covariance();
+    initialised = true;
+}
+
+void Mekf::reset(const EQuat& q0, const EVec3& bias) {
+    q = qnormalize(q0);
+    bias_rad_s = bias;
+    reset_covariance();
+}
+
+void Mekf::propagate(const EVec3& w, est_t dt) {
+    const est_t wx = w[0] * dt, wy = w[1] * dt, wz = w[2] * dt;
+    const est_t M[3][3] = {{1, wz, -wy}, {-wz, 1, wx}, {wy, -wx, 1}};
+    est_t A[3][3], B[3][3], D[3][3], MA[3][3], MB[3][3];
+    for (int i = 0; i < 3; ++i) {
+        for (int j = 0; j < 3; ++j) {
+            A[i][j] = P[i][j];
+            B[i][j] = P[i][j + 3];
+            D[i][j] = P[i + 3][j + 3];
+        }
+    }
+    for (int i = 0; i < 3; ++i) {
+        for (int j = 0; j < 3; ++j) {
+            MA[i][j] = M[i][0] * A[0][j] + M[i][1] * A[1][j] + M[i][2] * A[2][j];
+            MB[i][j] = M[i][0] * B[0][j] + M[i][1] * B[1][j] + M[i][2] * B[2][j];
+        }
+    }
+    const est_t dt2 = dt * dt;
+    const est_t qa = gyro_noise_rad_s_rthz * gyro_noise_rad_s_rthz * dt;
+    const est_t qb = gyro_bias_rw_rad_s2_rthz * gyro_bias_rw_rad_s2_rthz * dt;
+    for (int i = 0; i < 3; ++i) {
+        for (int j = 0; j < 3; ++j) {
+            P[i][j] = MA[i][0] * M[j][0] + MA[i][1] * M[j][1] + MA[i][2] * M[j][2] -
+                      dt * (MB[i][j] + MB[j][i]) + dt2 * D[i][j];
+            const est_t b = MB[i][j] - dt * D[i][j];
+            P[i][j + 3] = b;
+            P[j + 3][i] = b;
+        }
+        P[i][i] += qa;
+        P[i + 3][i + 3] += qb;
+    }
+    const est_t cap = heading_sigma_max_rad * heading_sigma_max_rad;
+    for (int i = 0; i < 3; ++i) {
+        if (P[i][i] > cap) {
+            const est_t s = std::sqrt(cap / P[i][i]);
+            for (int j = 0; j < 6; ++j) {
+                P[i][j] *= s;
+                P[j][i] *= s;
+            }
+        }
+    }
+}
+
+const EQuat& Mekf::update(const EVec3& gyro, const EVec3& accel, est_t dt_s) {
+    const est_t gx = gyro[0], gy = gyro[1], gz = gyro[2];
+    if (!(std::isfinite(gx) && std::isfinite(gy) && std::isfinite(gz) && std::isfinite(dt_s) &&
+          dt_s > 0)) {
+        accel_used = false;
+        accel_error_rad = NAN;
+        return q;
+    }
+    const EVec3 b = bias_rad_s;
+    const EVec3 w{{gx - b[0], gy - b[1], gz - b[2]}};
+    q = qnormalize(qmul(q, from_rotvec({{w[0] * dt_s, w[1] * dt_s, w[2] * dt_s}})));
+    propagate(w, dt_s);
+
+    const est_t ax = accel[0], ay = accel[1], az = accel[2];
+    const est_t n = std::sqrt(ax * ax + ay * ay + az * az);
+    const est_t dev = std::isfinite(n) ? std::fabs(n - gravity_m_s2) : static_cast<est_t>(INFINITY);
+    if (!(n > static_cast<est_t>(1e-6)) || dev > accel_reject_m_s2) {
+        accel_used = false;
+        accel_error_rad = NAN;
+        return q;
+    }
+    accel_used = true;
+    const est_t zx = ax / n, zy = ay / n, zz = az / n;
+    const est_t qw = q[0], qx = q[1], qy = q[2], qz = q[3];
+    const est_t ux = 2 * (qx * qz - qw * qy);
+    const est_t uy = 2 * (qy * qz + qw * qx);
+    const est_t uz = 1 - 2 * (qx * qx + qy * qy);
+    const est_t sigma = (accel_noise_m_s2 + accel_dynamic_gain * dev) / gravity_m_s2;
+    const est_t r_var = sigma * sigma;
+    const est_t rows[3][3] = {{0, -uz, uy}, {uz, 0, -ux}, {-uy, ux, 0}};
+    const est_t innov[3] = {zx - ux, zy - uy, zz - uz};
+    const est_t en = static_cast<est_t>(0.5) *
+                     std::sqrt(innov[0] * innov[0] + innov[1] * innov[1] + innov[2] * innov[2]);
+    accel_error_rad = 2 * std::asin(en < 1 ? en : static_cast<est_t>(1));
+    est_t dx[6] = {0, 0, 0, 0, 0, 0};
+    for (int k = 0; k < 3; ++k) {
+        const est_t h0 = rows[k][0], h1 = rows[k][1], h2 = rows[k][2];
+        est_t pht[6];
+        for (int i = 0; i < 6; ++i) pht[i] = P[i][0] * h0 + P[i][1] * h1 + P[i][2] * h2;
+        const est_t s = h0 * pht[0] + h1 * pht[1] + h2 * pht[2] + r_var;
+        if (!(s > 0)) continue;
+        const est_t inv_s = static_cast<est_t>(1.0) / s;
+        const est_t resid = innov[k] - (h0 * dx[0] + h1 * dx[1] + h2 * dx[2]);
+        for (int i = 0; i < 6; ++i) {
+            const est_t ki = pht[i] * inv_s;
+            dx[i] += ki * resid;
+            for (int j = 0; j < 6; ++j) P[i][j] -= ki * pht[j];
+        }
+    }
+    for (int i = 0; i < 6; ++i) {
+        for (int j = i + 1; j < 6; ++j) {
+            const est_t m = static_cast<est_t>(0.5) * (P[i][j] + P[j][i]);
+            P[i][j] = m;
+            P[j][i] = m;
+        }
+    }
+    q = qnormalize(qmul(q, from_rotvec({{dx[0], dx[1], dx[2]}})));
+    const est_t lim = bias_limit_rad_s;
+    for (int i = 0; i < 3; ++i) {
+        const est_t v = b[i] + dx[3 + i];
+        bias_rad_s[i] = v > lim ? lim : (v < -lim ? -lim : v);
+    }
+    return q;
+}
+
+}  // namespace gnc
+}  // namespace vtvl

@@ -1,0 +1,195 @@
+#include "modes.h"
+
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+
+#include "text.h"
+#include "vtvl_params.h"
+
+namespace vtvl {
+namespace gnc {
+
+namespace {
+
+enum ArmCheck : int { kArmImu = 1, kArmAhrs = 2, kArmTilt = 4, kArmThrottle = 8,
+                      kArmBattery = 16, kArmLink = 32 };
+
+// Append "; " (unless first) and text to out.
+void append(char* out, size_t len, int& n, const char* text) {
+    size_t used = std::strlen(out);
+    if (n > 0 && used + 2 < len) {
+        out[used++] = ';';
+        out[used++] = ' ';
+        out[used] = '\0';
+    }
+    copy_text(out + used, len - used, text);
+    ++n;
+}
+
+inline double pv(const ParamStore& p, uint16_t i) { return static_cast<double>(p.value(i)); }
+
+}  // namespace
+
+const char* mode_name(FlightMode m) {
+    static const char* const kNames[kModeCount] = {"DISARMED", "ARMED_IDLE", "ATTITUDE",
+                                                   "ALT_HOLD", "POS_HOLD", "LAND", "KILL"};
+    const uint8_t i = static_cast<uint8_t>(m);
+    return i < kModeCount ? kNames[i] : "?";
+}
+
+int prearm_failures(const PrearmInputs& inp, const ParamStore& p, char* out, size_t out_len) {
+    using namespace params;
+    if (out_len > 0) out[0] = '\0';
+    const int checks = static_cast<int>(p.value(ARM_CHECKS));
+    int n = 0;
+    char buf[64];
+    if (inp.calibrating) append(out, out_len, n, "calibration in progress");
+    if ((checks & kArmImu) && !inp.imu_healthy) {
+        append(out, out_len, n, "IMU not healthy (no fresh samples)");
+    }
+    if ((checks & kArmAhrs) && !inp.ahrs_converged) append(out, out_len, n, "AHRS not converged");
+    if ((checks & kArmTilt) && !(inp.tilt_rad <= pv(p, ARM_TILT_MAX))) {
+        std::snprintf(buf, sizeof(buf), "tilt %.1f deg above the %.1f deg limit",
+                      inp.tilt_rad * kRadToDeg, pv(p, ARM_TILT_MAX) * kRadToDeg);
+        append(out, out_len, n, buf);
+    }
+    if ((checks & kArmThrottle) && !(inp.throttle_sp <= pv(p, ARM_THR_MAX))) {
+        std::snprintf(buf, sizeof(buf), "throttle setpoint %.2f not low (max %.2f)",
+                      inp.throttle_sp, pv(p, ARM_THR_MAX));
+        append(out, out_len, n, buf);
+    }
+    if (checks & kArmBattery) {
+        if (!inp.has_battery) {
+            append(out, out_len, n, "no battery measurement");
+        } else if (!(inp.battery_v >= pv(p, ARM_BATT_MIN))) {
+            std::snprintf(buf, sizeof(buf), "battery %.2f V below %.2f V", inp.battery_v,
+                          pv(p, ARM_BATT_MIN));
+            append(out, out_len, n, buf);
+        }
+    }
+    if ((checks & kArmLink) && !inp.link_ok) {
+        append(out, out_len, n, "no ground-station link (heartbeat)");
+    }
+    return n;
+}
+
+bool check_mode_change(FlightMode current, FlightMode requested, bool pos_ok, bool alt_ok,
+                       const char*& reason) {
+    reason = "";
+    if (requested == current || requested == FlightMode::KILL) return true;
+    if (current == FlightMode::KILL) {
+        reason = "killed: disarm first";
+    } else if (requested == FlightMode::DISARMED) {
+        reason = "use disarm";
+    } else if (current == FlightMode::DISARMED) {
+        reason = "not armed";
+    } else if (requested == FlightMode::ARMED_IDLE && is_flying(current)) {
+        reason = "cannot go to idle in flight: land";
+    } else if (requested == FlightMode::POS_HOLD && !pos_ok) {
+        reason = "position hold needs a valid GNSS position";
+    } else if ((requested == FlightMode::ALT_HOLD || requested == FlightMode::POS_HOLD) &&
+               !alt_ok) {
+        reason = "altitude hold needs a valid altitude (ToF)";
+    } else {
+        return true;
+    }
+    return false;
+}
+
+void FailsafeMonitor::configure(const ParamStore& p) {
+    using namespace params;
+    imu_timeout_us = pv(p, FS_IMU_TIMEOUT) * 1e6;
+    link_timeout_us = pv(p, FS_LINK_TIMEOUT) * 1e6;
+    link_kill = static_cast<int>(p.value(FS_LINK_ACT)) == 1;
+    tilt_max = pv(p, FS_TILT_MAX);
+    tilt_time_us = pv(p, FS_TILT_TIME) * 1e6;
+    batt_low = pv(p, FS_BATT_LOW);
+    batt_time_us = pv(p, FS_BATT_TIME) * 1e6;
+    gnss_timeout_us = pv(p, FS_GNSS_TIMEOUT) * 1e6;
+    tof_timeout_us = pv(p, FS_TOF_TIMEOUT) * 1e6;
+}
+
+uint16_t FailsafeMonitor::update(int64_t now, FlightMode mode, int64_t last_imu_us,
+                                 int64_t last_link_us, double tilt_rad, bool has_battery,
+                                 double battery_v, int64_t last_gnss_us, int64_t last_tof_us,
+                                 bool& has_action, FlightMode& action, char* reason,
+                                 size_t reason_len) {
+    if (boot_us == kNever) boot_us = now;
+    const int64_t boot = boot_us;
+    const uint8_t m = static_cast<uint8_t>(mode);
+    const bool armed = m >= 1 && m <= 5;
+    const bool flying = m >= 2 && m <= 5;
+    uint16_t flags = 0;
+    has_action = false;
+    if (reason_len > 0) reason[0] = '\0';
+    auto set = [&](FlightMode a, const char* text) {
+        has_action = true;
+        action = a;
+        copy_text(reason, reason_len, text);
+    };
+    auto since = [&](int64_t last) {
+        return static_cast<double>(now - (last != kNever ? last : boot));
+    };
+    char buf[64];
+
+    if (mode == FlightMode::POS_HOLD && since(last_gnss_us) > gnss_timeout_us) {
+        flags |= kFsGnssLost;
+        set(FlightMode::ALT_HOLD, "GNSS lost: altitude hold");
+    }
+    if ((mode == FlightMode::ALT_HOLD || mode == FlightMode::POS_HOLD) &&
+        since(last_tof_us) > tof_timeout_us) {
+        flags |= kFsTofInvalid;
+        set(FlightMode::LAND, "ToF altitude invalid: land");
+    }
+    if (has_battery && battery_v < batt_low) {
+        if (batt_since_us == kNever) batt_since_us = now;
+        if (static_cast<double>(now - batt_since_us) >= batt_time_us) {
+            flags |= kFsLowBattery;
+            if (flying && mode != FlightMode::LAND) {
+                std::snprintf(buf, sizeof(buf), "battery low %.1f V: land", battery_v);
+                set(FlightMode::LAND, buf);
+            }
+        }
+    } else {
+        batt_since_us = kNever;
+    }
+    bool kill_link = false;
+    if (since(last_link_us) > link_timeout_us) {
+        flags |= kFsLinkLost;
+        if (flying && mode != FlightMode::LAND) {
+            if (link_kill) {
+                kill_link = true;
+            } else {
+                set(FlightMode::LAND, "ground link lost: land");
+            }
+        } else if (mode == FlightMode::ARMED_IDLE) {
+            set(FlightMode::DISARMED, "ground link lost on the pad: disarm");
+        }
+    }
+    if (kill_link) set(FlightMode::KILL, "ground link lost: kill");
+
+    if (armed && !(tilt_rad <= tilt_max)) {
+        if (tilt_since_us == kNever) tilt_since_us = now;
+        if (static_cast<double>(now - tilt_since_us) >= tilt_time_us) {
+            flags |= kFsTilt;
+            std::snprintf(buf, sizeof(buf), "tilt %.0f deg beyond limit: kill",
+                          tilt_rad * kRadToDeg);
+            set(FlightMode::KILL, buf);
+        }
+    } else {
+        tilt_since_us = kNever;
+    }
+    const double stale = since(last_imu_us);
+    if (stale > imu_timeout_us) {
+        flags |= kFsImuStale;
+        if (armed) {
+            std::snprintf(buf, sizeof(buf), "IMU stale for %.0f ms: kill", stale / 1e3);
+            set(FlightMode::KILL, buf);
+        }
+    }
+    return flags;
+}
+
+}  // namespace gnc
+}  // namespace vtvl

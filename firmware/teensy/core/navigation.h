@@ -1,0 +1,72 @@
+// Navigation (groundstation/gnc_mirror/navigation.py): third-order complementary
+// filters in ENU -- IMU predicts at the fast rate, ToF (altitude) and GNSS (horizontal)
+// correct with gated, tilt/range-checked measurements.
+#pragma once
+
+#include "gnc_real.h"
+#include "param_store.h"
+#include "quat.h"
+#include "types.h"
+
+namespace vtvl {
+namespace gnc {
+
+class Navigator {
+ public:
+    Navigator();
+    void reset();
+    // Gains, gates and timeouts from the table (NAV_*, FS_TOF_TIMEOUT, FS_GNSS_TIMEOUT);
+    // the state is kept.
+    void configure(const ParamStore& p);
+    void predict(const EQuat& q, const EVec3& accel_body, est_t dt_s);
+    est_t tof_altitude_m(est_t range_m, const EQuat& q) const;
+    bool update_tof(const TofSample& s, const EQuat& q);
+    bool update_gnss(est_t east_m, est_t north_m, int64_t time_us, const EQuat& q);
+
+    EVec3 pos_enu_m() const { return {{px_, py_, pz_}}; }
+    EVec3 vel_enu_m_s() const { return {{vx_, vy_, vz_}}; }
+    est_t alt_m() const { return pz_; }
+    est_t climb_m_s() const { return vz_; }
+    bool tof_valid() const { return since_tof_s_ <= tof_timeout_s; }
+    bool gnss_valid() const { return since_gnss_s_ <= gnss_timeout_s; }
+
+    // settings (mirror defaults; geometry from the vehicle description)
+    est_t gravity_m_s2;
+    est_t standing_cg_height_m;
+    EVec3 tof_offset_body_m;
+    EVec3 gnss_offset_body_m;
+    est_t tof_min_m = static_cast<est_t>(0.03), tof_max_m = static_cast<est_t>(2.0);
+    est_t tof_max_tilt_rad = static_cast<est_t>(35.0 * kDegToRad);
+    est_t tof_gate_m = static_cast<est_t>(0.3);
+    int tof_reset_count = 15;
+    est_t tof_timeout_s = static_cast<est_t>(0.5), tof_dt_max_s = static_cast<est_t>(0.1);
+    est_t nav_alt_tau_s = static_cast<est_t>(0.5), nav_hor_tau_s = static_cast<est_t>(2.0);
+    est_t gnss_gate_m = static_cast<est_t>(5.0);
+    int gnss_reset_count = 10;
+    est_t gnss_timeout_s = static_cast<est_t>(1.0), gnss_dt_max_s = static_cast<est_t>(0.5);
+    est_t acc_bias_max_m_s2 = static_cast<est_t>(0.5);
+
+    // state views
+    EVec3 acc_enu_m_s2{};
+    bool tof_rejected = false, gnss_rejected = false;
+    const char* tof_reason = "";
+    const char* gnss_reason = "";
+    uint32_t tof_outliers = 0, gnss_outliers = 0, tof_resets = 0, gnss_resets = 0;
+    bool alt_initialised = false, hor_initialised = false;
+
+ private:
+    static void gains(est_t tau, est_t dt, est_t& k1, est_t& k2, est_t& k3);
+    static est_t interval_s(int64_t t, int64_t last, est_t dt_max);
+    bool tof_accept(int64_t t, const char* reason);
+    bool gnss_accept(int64_t t, const char* reason);
+
+    est_t px_ = 0, py_ = 0, pz_ = 0, vx_ = 0, vy_ = 0, vz_ = 0, bx_ = 0, by_ = 0, bz_ = 0;
+    bool have_q_ = false;
+    EQuat q_ = kQUp;
+    est_t since_tof_s_ = 0, since_gnss_s_ = 0;
+    int64_t tof_time_us_ = kNever, gnss_time_us_ = kNever;
+    int tof_streak_ = 0, gnss_streak_ = 0;
+};
+
+}  // namespace gnc
+}  // namespace vtvl
