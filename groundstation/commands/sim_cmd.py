@@ -86,6 +86,9 @@ def sim(
                                          "(default, paper)."),
     param_file: Path | None = typer.Option(None, "--params", help="Parameter file to apply "
                                            "(from `vtvl params save` or `tune auto`)."),
+    link_faults: str | None = typer.Option(None, "--link-faults", help="Rehearse a bad link: "
+                                           "e.g. 'loss=0.3,ber=1e-4,delay_ms=50,cut=10-15,"
+                                           "baud=57600,seed=1' (times in simulated s)."),
 ) -> None:
     """Fly one scenario with the ground station connected over a real loopback link.
 
@@ -93,6 +96,7 @@ def sim(
       vtvl sim --headless --scenario hover --json
       vtvl sim --headless --scenario pitch-step --seed 3 --tlog pitch.tlog
       vtvl sim --headless --scenario my_flight.toml --duration 20
+      vtvl sim --headless --scenario hover --link-faults loss=0.1,cut=8-10
     """
     if ctx.invoked_subcommand is not None:
         return
@@ -102,14 +106,26 @@ def sim(
     if speed is not None and not speed > 0:
         fail("--speed must be positive")
     params = _params(param_file, param_set)
+    spec = None
+    if link_faults is not None:
+        from groundstation.link.faults import parse_link_faults
+
+        try:
+            spec = parse_link_faults(link_faults)
+        except ValueError as exc:
+            fail(f"--link-faults: {exc}")
     if tlog is None:
         tlog = Path("runs") / f"{sc.name}-seed{seed}.tlog"
     try:
         tlog.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         fail(f"cannot create {tlog.parent}: {exc.strerror}")
-    result = run(sc, RunOptions(seed=seed, speed=speed, tlog_path=tlog, params=params))
-    print_metrics(result.metrics, as_json)
+    result = run(sc, RunOptions(seed=seed, speed=speed, tlog_path=tlog, params=params,
+                                link_faults=spec))
+    metrics = dict(result.metrics)
+    if result.link_faults is not None:
+        metrics["link_faults"] = result.link_faults
+    print_metrics(metrics, as_json)
     if not as_json:
         typer.echo(f"tlog: {tlog}")
 

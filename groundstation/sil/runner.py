@@ -18,7 +18,8 @@ from typing import Any
 from groundstation.gnc_mirror.params import ParamTable
 from groundstation.link.clock import SimClock
 from groundstation.link.connection import Connection
-from groundstation.link.tlog import TlogWriter
+from groundstation.link.faults import LinkFaultProxy, LinkFaultSpec
+from groundstation.link.recorder import GroundRecorder
 from groundstation.sim import metrics as sim_metrics
 from groundstation.sim.scenarios import Scenario
 from groundstation.vehicle import VehicleDescription
@@ -41,17 +42,21 @@ class RunOptions:
     on_poll: Callable[[SilVehicle, list[Any]], None] | None = None
     #: called once with the ground-station Connection (tests, dashboards)
     on_gcs: Callable[[Connection], None] | None = None
-    #: optional (gcs_url_for_vehicle_port) -> (url, pump) to put a fault proxy in between
-    link_wrapper: Callable[[int, SimClock], tuple[str, Callable[[], None]]] | None = None
+    #: faults on the ground link (``vtvl sim --link-faults``): the ground station's traffic
+    #: really goes through a :class:`LinkFaultProxy`, pumped in lockstep on the sim clock
+    link_faults: LinkFaultSpec | None = None
     extra: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass
 class RunResult:
+    """Metrics plus what produced them (the vehicle, the ground link's statistics)."""
+
     metrics: dict[str, Any]
     vehicle: SilVehicle
     gcs_stats: dict[str, Any] | None
     tlog_path: Path | None
+    link_faults: dict[str, Any] | None = None
 
 
 def run(scenario: Scenario, options: RunOptions | None = None,
@@ -64,21 +69,21 @@ def run(scenario: Scenario, options: RunOptions | None = None,
     if opt.duration_s is not None:
         scenario = scenario.with_duration(opt.duration_s)
     clock = SimClock(0.0)
-    vconn = gcs = writer = None
-    pump: Callable[[], None] | None = None
+    vconn = gcs = recorder = proxy = None
     if opt.link:
         vconn = Connection("udpin:127.0.0.1:0", system_id=1, component_id=1, clock=clock,
                            gcs_heartbeat=False)
         port = vconn.local_address[1]
         url = f"udpout:127.0.0.1:{port}"
-        if opt.link_wrapper is not None:
-            url, pump = opt.link_wrapper(port, clock)
+        if opt.link_faults is not None:
+            proxy = LinkFaultProxy.udp(("127.0.0.1", 0), ("127.0.0.1", port),
+                                       opt.link_faults, clock)
+            url = f"udpout:127.0.0.1:{proxy.listen_port}"
         gcs = Connection(url, clock=clock)
         if opt.on_gcs is not None:
             opt.on_gcs(gcs)
         if opt.tlog_path is not None:
-            writer = TlogWriter(opt.tlog_path)
-            gcs.add_frame_hook(writer.hook)
+            recorder = GroundRecorder(gcs, opt.tlog_path)
     vehicle = SilVehicle(scenario, seed=opt.seed, params=opt.params, conn=vconn, plant=plant)
     end_us = int(round((scenario.release_s + scenario.duration_s) * 1e6))
     wall0 = time.perf_counter()
@@ -88,10 +93,12 @@ def run(scenario: Scenario, options: RunOptions | None = None,
             if vehicle.steps % POLL_EVERY_STEPS == 0:
                 clock.set(vehicle.t_s)
                 if gcs is not None:
-                    if pump is not None:
-                        pump()
+                    if proxy is not None:
+                        proxy.pump()
                     vconn.poll(0.0)
                     got = gcs.poll(0.0)
+                    if proxy is not None:
+                        proxy.pump()
                     if opt.on_poll is not None:
                         opt.on_poll(vehicle, got)
                 elif opt.on_poll is not None:
@@ -106,12 +113,13 @@ def run(scenario: Scenario, options: RunOptions | None = None,
             vconn.poll(0.0)
             gcs.poll(0.05)
         gcs_stats = gcs.stats.snapshot() if gcs is not None else None
+        fault_counts = proxy.snapshot() if proxy is not None else None
     finally:
-        for c in (gcs, vconn):
+        if recorder is not None:
+            recorder.close()
+        for c in (gcs, vconn, proxy):
             if c is not None:
                 c.close()
-        if writer is not None:
-            writer.close()
     m = sim_metrics.compute(vehicle.trace, scenario.metrics,
                             tvc_dt_s=TRACE_EVERY_STEPS * FAST_PERIOD_US * 1e-6)
     sim_s = scenario.release_s + scenario.duration_s
@@ -119,4 +127,4 @@ def run(scenario: Scenario, options: RunOptions | None = None,
     result.update(m)
     result.update(real_time_factor=sim_s / wall if wall > 0 else None, wall_time_s=wall,
                   sim_duration_s=sim_s)
-    return RunResult(result, vehicle, gcs_stats, opt.tlog_path)
+    return RunResult(result, vehicle, gcs_stats, opt.tlog_path, fault_counts)

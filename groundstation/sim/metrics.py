@@ -9,7 +9,8 @@ Definitions (issue 4, "Scenarios and metrics"):
   staying there), overshoot relative to the step size;
 * ``position_drift_m``: largest horizontal distance from the hold point;
 * touchdown: the first ground contact after being airborne (speed and tilt at contact),
-  ``None`` when there was none.
+  ``None`` when there was none, in any scenario (a failsafe landing in a hover too);
+* crashed: tipped over, or touched down faster than :data:`CRASH_SPEED_M_S`.
 
 The trace is sampled by the runner (not necessarily every physics step); everything here
 is numpy over whole arrays, off the hot loop.
@@ -77,6 +78,8 @@ class MetricSpec:
 
 
 _AXIS_INDEX = {"roll": 0, "pitch": 1, "yaw": 2}
+#: ground contact faster than this is a crash (legs and gimbal mount are not built for it)
+CRASH_SPEED_M_S = 2.0
 
 
 def attitude_error_deg(q: np.ndarray, q_sp: np.ndarray) -> np.ndarray:
@@ -169,20 +172,15 @@ def compute(trace: FlightTrace, spec: MetricSpec, tvc_dt_s: float) -> dict:
         before = (t < spec.step_t_s) & (t >= spec.step_t_s - 0.5)
         y0 = float(np.mean(y[before])) if np.any(before) else float(y[0])
         m.update(step_response(t, y, spec.step_t_s, y0, spec.step_size))
-    speed, tilt = touchdown(a) if spec.kind == "takeoff_land" else (None, None)
+    speed, tilt = touchdown(a)
     m["touchdown_speed_m_s"], m["touchdown_tilt_deg"] = speed, tilt
     tilts = tilt_deg(a["q"])
     m["max_tilt_deg"] = float(np.max(tilts))
     m["tvc_saturation_s"] = float(np.sum(a["tvc_saturated"] > 0.5) * tvc_dt_s)
-    hard_landing = speed is not None and speed > 2.0
-    m["crashed"] = bool(np.any(a["tipped_over"] > 0.5) or hard_landing
-                        or (spec.kind != "takeoff_land" and _hit_ground(a)))
+    # a crash is a tip-over or a hard impact; a soft (failsafe) landing is not
+    hard_landing = speed is not None and speed > CRASH_SPEED_M_S
+    m["crashed"] = bool(np.any(a["tipped_over"] > 0.5) or hard_landing)
     return m
-
-
-def _hit_ground(a: dict[str, np.ndarray]) -> bool:
-    """An airborne-start flight that touches the ground has crashed."""
-    return bool(np.any(a["on_ground"] > 0.5) and a["on_ground"][0] < 0.5)
 
 
 def finite_or_none(x: float | None) -> float | None:

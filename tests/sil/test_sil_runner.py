@@ -81,3 +81,24 @@ def test_cli_headless_json_and_errors(tmp_path):
     bad = runner.invoke(app, ["sim", "--headless", "--scenario", "nope"])
     assert bad.exit_code == 2
     assert "unknown scenario" in bad.stderr and "Traceback" not in bad.output
+
+
+def test_link_faults_really_go_through_the_proxy_and_outage_is_marked(tmp_path):
+    runner = CliRunner()
+    tlog = tmp_path / "cut.tlog"
+    out = runner.invoke(app, ["sim", "--headless", "--scenario", "hover", "--duration", "7",
+                              "--json", "--tlog", str(tlog),
+                              "--link-faults", "loss=0.2,cut=2-5,seed=3"])
+    assert out.exit_code == 0, out.output
+    m = json.loads(out.stdout)
+    down = m["link_faults"]["down"]
+    assert down["dropped"] > 0 and down["cut"] > 0
+    assert down["units_out"] < down["units_in"]
+    texts = [r.msg.text for r in TlogReader(tlog)
+             if r.msg is not None and r.msg.get_type() == "STATUSTEXT"]
+    assert any(t.startswith("VTVL LINK DOWN 1/1") for t in texts), texts
+    assert any(t.startswith("VTVL LINK UP 1/1") for t in texts)
+    # the 3 s cut outlasts FS_LINK_TIMEOUT: the vehicle failed safe (landed softly)
+    assert m["crashed"] is False
+    bad = runner.invoke(app, ["sim", "--headless", "--link-faults", "loss=2"])
+    assert bad.exit_code == 2 and "--link-faults" in bad.stderr
