@@ -622,9 +622,17 @@ class FlightSoftware:
             st.q_sp = sp.q
             st.thrust_sp = min(sp.throttle, self.params["THR_MAX"])
         elif mode in (FlightMode.ALT_HOLD, FlightMode.POS_HOLD, FlightMode.LAND):
+            # LAND near the ground (altitude below LAND_ALT_DET: legs touching or about
+            # to): level, no position loop. Tilting the thrust with the legs on the pad
+            # drags the vehicle sideways and trips it over its legs.
+            near_ground = mode == FlightMode.LAND and st.alt_m < self.params["LAND_ALT_DET"]
             if mode == FlightMode.LAND:
                 sp.alt_m = max(-0.5, sp.alt_m - self.params["LAND_SPEED"] * dts)
-            if mode == FlightMode.POS_HOLD or (mode == FlightMode.LAND and nav.gnss_valid):
+            if near_ground:
+                self.position.reset()
+                st.tilt_sp_en_rad = (0.0, 0.0)
+                st.q_sp = from_display_angles(sp.roll_rad, 0.0, 0.0)
+            elif mode == FlightMode.POS_HOLD or (mode == FlightMode.LAND and nav.gnss_valid):
                 (te, tn), (st.east_info, st.north_info), sat = self.position.update(
                     (sp.east_m, sp.north_m), (st.pos_enu_m[0], st.pos_enu_m[1]),
                     (st.vel_enu_m_s[0], st.vel_enu_m_s[1]), dts)
