@@ -197,17 +197,22 @@ def calibrate_command(
 
     from groundstation.link.codec import StatusText, decode
     from groundstation.link.errors import LinkTimeout
+    from groundstation.link.statustext import StatusTextAssembler
 
     label = "calibrate --level" if level else "calibrate"
     with vehicle_connection(connect) as conn:
         client = _client(conn)
         done: list[str] = []
+        texts = StatusTextAssembler()   # the result is longer than one STATUSTEXT
 
         def watch(msg) -> None:
             if msg.get_type() == "STATUSTEXT" and msg.get_srcSystem() == 1:
-                text = decode(msg)
-                if isinstance(text, StatusText) and text.text.startswith("calibration done"):
-                    done.append(text.text)
+                t = decode(msg)
+                if isinstance(t, StatusText):
+                    for _sev, full in texts.feed(1, t.severity, t.text, t.id, t.chunk_seq,
+                                                 conn.clock.now_s()):
+                        if full.startswith("calibration done"):
+                            done.append(full)
 
         unsubscribe = conn.subscribe(watch)
         report_command(label, lambda: client.calibrate(gyro=True, level=level,

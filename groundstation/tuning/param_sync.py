@@ -21,6 +21,7 @@ from groundstation.link.params import (
     ParamValue,
     same_value,
 )
+from groundstation.link.statustext import StatusTextAssembler
 
 MSG_ID_STATUSTEXT = 253
 
@@ -84,13 +85,17 @@ class _StatusWatch:
     def __init__(self, conn: Any, sysid: int) -> None:
         self.last: str | None = None
         self._sysid = sysid
+        self._conn = conn
+        self._texts = StatusTextAssembler()   # long reasons arrive in chunks
         self._unsubscribe = conn.subscribe(self._on)
 
     def _on(self, msg: Any) -> None:
         if msg.get_msgId() == MSG_ID_STATUSTEXT and msg.get_srcSystem() == self._sysid:
-            text = decode(msg)
-            if isinstance(text, StatusText):
-                self.last = text.text
+            t = decode(msg)
+            if isinstance(t, StatusText):
+                for _sev, full in self._texts.feed(self._sysid, t.severity, t.text, t.id,
+                                                   t.chunk_seq, self._conn.clock.now_s()):
+                    self.last = full
 
     def take(self) -> str | None:
         text, self.last = self.last, None

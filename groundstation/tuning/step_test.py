@@ -36,6 +36,7 @@ from groundstation.gnc_mirror.enums import Axis, FlightMode, Loop
 from groundstation.gnc_mirror.quat import display_angles
 from groundstation.link.codec import ControllerRecord, Setpoint, VehicleState, decode
 from groundstation.link.commands import CommandClient
+from groundstation.link.statustext import StatusTextAssembler
 from groundstation.sim.metrics import step_response
 
 AXES = ("roll", "pitch", "yaw", "alt")
@@ -150,6 +151,8 @@ class _Recorder:
         self.setpoint: Setpoint | None = None
         self.controller: list[ControllerRecord] = []
         self.texts: list[str] = []
+        self._assembler = StatusTextAssembler()
+        self._conn = conn
         self.ack_index: int | None = None   # len(states) when the step's ACK arrived
         self.watch_ack_command: int | None = None
         self._unsubscribe = conn.subscribe(self._on)
@@ -170,7 +173,9 @@ class _Recorder:
             if rec.axis == _CTRL_AXIS[self.axis]:
                 self.controller.append(rec)
         elif name == "STATUSTEXT":
-            self.texts.append(decode(msg).text)
+            t = decode(msg)
+            self.texts.extend(full for _sev, full in self._assembler.feed(
+                self.sysid, t.severity, t.text, t.id, t.chunk_seq, self._conn.clock.now_s()))
         elif name == "COMMAND_ACK" and self.watch_ack_command is not None \
                 and msg.command == self.watch_ack_command and self.ack_index is None:
             self.ack_index = len(self.states)

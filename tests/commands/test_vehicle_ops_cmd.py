@@ -86,9 +86,9 @@ def test_calibrate_waits_for_the_result_and_env_connect(live):
                       env={"VTVL_CONNECT": live.url})
     assert r.exit_code == 0, r.output
     d = json.loads(r.stdout)
-    # (the vehicle's STATUSTEXT is cut at 50 characters: the level part does not fit)
+    # longer than one STATUSTEXT: reassembled from its chunks
     assert d["accepted"] and d["done"].startswith("calibration done: gyro bias")
-    assert d["command"] == "calibrate --level"
+    assert "level tilt" in d["done"] and d["command"] == "calibrate --level"
 
 
 def test_disarm_force_and_mode_land(live):
