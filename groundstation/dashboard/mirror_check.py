@@ -10,8 +10,11 @@ and PWM are compared with the logged VTVL_STATE and VTVL_ACTUATORS at their own 
 
 Limits, said in the dashboard's ``log/mirror`` and in the summary:
 
-* Modes and setpoints arrive at 50 / 10 Hz, so the mirror takes a commanded change up
-  to one message late; comparisons within :data:`SETTLE_S` of such a change are plotted
+* Modes and setpoints arrive at 50 / 10 Hz: a mode change is dated by the vehicle's
+  accepted COMMAND_ACK when the log has one, else by the first VTVL_STATE showing it,
+  and a setpoint by its VTVL_SETPOINT, whose ``q`` is the attitude setpoint *in use*
+  (it follows a commanded change at the next slow loop), so the mirror may take a
+  change a few steps late and its integrators then differ for a while; comparisons within :data:`SETTLE_S` of such a change are plotted
   but do not raise alarms.
 * In the decimated mirror mode (HIGHRES_IMU slower than the fast loop), the mirror
   integrates fewer samples than the vehicle and the comparison is approximate: it is
@@ -131,10 +134,23 @@ def add_mirror_tasks(r: _Replay, progress: Callable[[float], None] | None = None
         mode = sf["flight_mode"].astype(np.int64)
         prev = np.concatenate([[int(FlightMode.DISARMED)], mode[:-1]])
         prev_t = np.concatenate([[st_t[0] - 1], st_t[:-1]])
+        # A change first seen in the state at T happened in (T_prev, T]. An accepted
+        # COMMAND_ACK in that window, placed on the vehicle clock through the IMU
+        # stream's receive times, dates a commanded change to the step after it;
+        # otherwise (failsafes, landing: the mirror does those itself) use T.
+        ack = r.get(R.COMMAND_ACK)
+        ack_t = np.zeros(0, dtype=np.int64)
+        if ack is not None:
+            ok = ack.fields["result"] == 0
+            if ok.any():
+                ack = ack.select(ok)
+                ack_t = np.sort((r.times(R.COMMAND_ACK, ack).vehicle_s * 1e6).astype(np.int64))
         for k in np.flatnonzero(mode != prev).tolist():
-            # the change happened after the previous state message: apply it at the
-            # first step after that one
-            changes.append((int(prev_t[k]) + 1, 0, int(mode[k])))
+            t_change = int(st_t[k])
+            j = np.searchsorted(ack_t, int(prev_t[k]), side="right")
+            if j < len(ack_t) and ack_t[j] <= st_t[k]:
+                t_change = int(ack_t[j]) + 1
+            changes.append((t_change, 0, int(mode[k])))
     sp = r.get(R.VTVL_SETPOINT)
     if sp is not None:
         sp = sp.select(sp.fields["target_system"] == 0)
