@@ -12,7 +12,7 @@ from dataclasses import dataclass, field, replace
 import pytest
 
 from groundstation.gnc_mirror.enums import FlightMode
-from groundstation.gnc_mirror.params import ParamTable
+from groundstation.gnc_mirror.params import PARAM_DEFS, ParamTable
 from groundstation.link.statustext import StatusTextAssembler
 from groundstation.sil.runner import RunOptions, run
 from groundstation.sim import scenarios
@@ -139,3 +139,56 @@ def test_row19_tof_invalid_lands_and_reports():
     assert seen.first_text("ToF") is not None
     assert any(mode == FlightMode.LAND for _, mode in seen.modes)
     assert res.vehicle.fs.state.mode in (FlightMode.LAND, FlightMode.DISARMED)
+
+
+def test_row13_bad_gains_keep_the_old_value_echoed_and_reported():
+    import time
+
+    from groundstation.link.commands import CommandClient
+    from groundstation.link.connection import Connection
+    from groundstation.link.params import ParamClient, ParamRejected
+    from groundstation.sil.serve import ServedVehicle, ServeOptions
+
+    served = ServedVehicle("udpin:127.0.0.1:0", options=ServeOptions(
+        speed=2.0, params=ParamTable({"CAL_TIME": 0.2})))
+    port = served.conn.local_address[1]
+    served.start()
+    gcs = Connection(f"udpout:127.0.0.1:{port}", heartbeat_hz=5.0)
+    try:
+        gcs.wait_for(lambda m: m.get_type() == "HEARTBEAT" and m.get_srcSystem() == 1, 5.0)
+        params = ParamClient(gcs)
+        old = params.get("RATE_PITCH_P")
+        for bad in (1e9, -1.0):
+            with pytest.raises(ParamRejected) as refused:
+                params.set("RATE_PITCH_P", bad)
+            assert refused.value.kept_value == pytest.approx(old)
+        for bad in (float("nan"), float("inf")):
+            with pytest.raises(ValueError, match="finite"):  # our client will not send it
+                params.set("RATE_PITCH_P", bad)
+            # another ground station might: the vehicle refuses and echoes the old value
+            gcs.send(gcs.mav.param_set_encode(1, 1, b"RATE_PITCH_P", bad, 9))
+            echo = gcs.wait_for(lambda m: m.get_type() == "PARAM_VALUE"
+                                and m.param_id == "RATE_PITCH_P", 2.0)
+            assert echo.param_value == pytest.approx(old)
+        assert served.vehicle.fs.params["RATE_PITCH_P"] == pytest.approx(old)
+        deadline = time.monotonic() + 5
+        while served.vehicle.t_s < 0.5 and time.monotonic() < deadline:
+            gcs.poll(0.05)
+        assert CommandClient(gcs).arm(timeout_s=1.0).accepted
+        locked = next(d.name for d in PARAM_DEFS if not d.armed_ok)
+        before = params.get(locked)
+        with pytest.raises(ParamRejected) as refused:
+            params.set(locked, before + 1)
+        assert refused.value.kept_value == pytest.approx(before)
+        texts: list[str] = []
+        asm = StatusTextAssembler()
+        gcs.subscribe(lambda m: texts.extend(
+            t for _, t in asm.feed(1, m.severity, m.text, m.id, m.chunk_seq, 0.0))
+            if m.get_type() == "STATUSTEXT" else None)
+        with pytest.raises(ParamRejected):
+            params.set(locked, before + 1)
+        gcs.poll(0.2)
+        assert any("while armed" in t for t in texts), texts
+    finally:
+        gcs.close()
+        served.stop()
