@@ -143,6 +143,11 @@ class LiveDashboard:
                 veh = 0.0
             if kind in ("VehicleState", "Actuators", "Power", "ControllerRecord"):
                 self._have_vtvl.add(kind)
+            if kind == "VehicleState" or (kind == "Attitude" and "VehicleState"
+                                          not in self._have_vtvl):
+                self._q_received = data.q
+            elif kind == "TofRange":   # the attitude in force when the range arrived
+                data = (data, getattr(self, "_q_received", None))
             self._buf.setdefault(kind, []).append((veh, recv, data))
 
     def log_truth(self, truth: Any, time_us: int | None = None) -> None:
@@ -296,10 +301,12 @@ class LiveDashboard:
         ch.log_imu(self.rec, t, np.array([s.gyro_body_rad_s for s in d]),
                    np.array([s.accel_body_m_s2 for s in d]))
 
-    def _flush_TofRange(self, t: ch.Times, d: list[codec.TofRange]) -> None:
-        q = None if self._last_q is None else np.tile(self._last_q, (len(d), 1))
-        ch.log_tof(self.rec, t, np.array([s.range_m for s in d]),
-                   np.array([s.valid for s in d]), q, self.vehicle)
+    def _flush_TofRange(self, t: ch.Times, d: list[tuple[codec.TofRange, tuple | None]]
+                        ) -> None:
+        up = (math.sqrt(0.5), 0.0, -math.sqrt(0.5), 0.0)
+        q = np.array([up if qq is None else qq for _s, qq in d], dtype=np.float64)
+        ch.log_tof(self.rec, t, np.array([s.range_m for s, _q in d]),
+                   np.array([s.valid for s, _q in d]), q, self.vehicle)
 
     def _flush_Power(self, t: ch.Times, d: list[codec.Power]) -> None:
         ch.log_battery(self.rec, t, np.array([p.voltage_v for p in d]),

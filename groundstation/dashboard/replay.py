@@ -401,12 +401,15 @@ class _Replay:
             north_m=f["north"][m], vehicle=self.vehicle))
 
     def _q_at(self, t_s: np.ndarray) -> np.ndarray | None:
-        """The estimated attitude in force at each time (latest sample at or before)."""
+        """The estimated attitude in force at each time: the latest estimate strictly
+        before it (what a live session has received by then)."""
         if self.state_t is None or not len(self.state_t):
             return None
         order = np.argsort(self.state_t, kind="stable")
-        k = np.searchsorted(self.state_t[order], t_s, side="right") - 1
-        return self.state_q[order][np.clip(k, 0, len(order) - 1)]
+        k = np.searchsorted(self.state_t[order], t_s, side="left") - 1
+        q = self.state_q[order][np.clip(k, 0, len(order) - 1)]
+        q[k < 0] = (np.sqrt(0.5), 0.0, -np.sqrt(0.5), 0.0)   # none yet: upright
+        return q
 
     def _sensors(self) -> None:
         v = self.vehicle

@@ -121,7 +121,7 @@ def test_pid_rate_setpoint_tof_battery_text(demo):
         math.degrees(c.setpoint), abs=1e-5)
     tof = _first(decoded, codec.TofRange, skip=77)
     t = tof.time_us * 1e-6
-    states = [s for s in decoded if isinstance(s, codec.VehicleState) and s.time_us <= tof.time_us]
+    states = [s for s in decoded if isinstance(s, codec.VehicleState) and s.time_us < tof.time_us]
     nav = Navigator.from_vehicle(DEFAULT_VEHICLE)
     want = nav.tof_altitude_m(tof.range_m, states[-1].q)
     assert temporal["/" + P.altitude("tof")].at(t)[0] == pytest.approx(want, abs=1e-6)
