@@ -84,6 +84,7 @@ def step_command(
     from groundstation.link.commands import CommandRejected, CommandTimeout
     from groundstation.tuning.step_test import (
         StepTestAborted,
+        StepTestBadInput,
         StepTestConfig,
         StepTestRefused,
         StepTestTimeout,
@@ -120,6 +121,8 @@ def step_command(
                     result = run_step_test(conn, cfg, progress=progress)
             else:
                 result = run_step_test(conn, cfg)
+        except StepTestBadInput as exc:
+            fail(f"tune step: {exc}", EXIT_USAGE)
         except StepTestRefused as exc:
             fail(f"tune step refused: {exc}", EXIT_REFUSED)
         except StepTestAborted as exc:

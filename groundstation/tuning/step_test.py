@@ -61,6 +61,10 @@ class StepTestRefused(StepTestError):
     """The vehicle is not in a state where the test may run (nothing was sent)."""
 
 
+class StepTestBadInput(StepTestError):
+    """The requested step is out of the test's bounds (nothing was sent)."""
+
+
 class StepTestAborted(StepTestError):
     """The vehicle left the test's mode (failsafe, kill, pilot) during the test."""
 
@@ -112,6 +116,7 @@ class StepTestResult:
         if sse is not None and self.unit == "deg":
             sse = math.degrees(sse)
         m[f"steady_state_error_{self.unit}"] = sse
+        m = {k: (float(f"{v:.6g}") if isinstance(v, float) else v) for k, v in m.items()}
         return {"axis": self.axis, "mode": self.mode, "unit": self.unit,
                 "amplitude": self.amplitude, "baseline": self.y0, "step_time_s": self.step_t_s,
                 "samples": int(self.t_s.size), "restored": self.restored, **m}
@@ -219,7 +224,9 @@ def run_step_test(conn: Any, config: StepTestConfig, *, sysid: int = 1,
     Raises
     ------
     StepTestRefused
-        Not flying, wrong mode for the axis, amplitude out of bounds (nothing sent).
+        Not flying, or the wrong mode for the axis (nothing sent).
+    StepTestBadInput
+        Unknown axis, amplitude out of bounds (nothing sent).
     StepTestAborted
         The vehicle left the mode during the test (the setpoint is restored if possible).
     StepTestTimeout
@@ -229,9 +236,9 @@ def run_step_test(conn: Any, config: StepTestConfig, *, sysid: int = 1,
     """
     axis = config.axis
     if axis not in AXES:
-        raise StepTestRefused(f"unknown axis {axis!r}; one of {', '.join(AXES)}")
+        raise StepTestBadInput(f"unknown axis {axis!r}; one of {', '.join(AXES)}")
     if not (config.duration_s > 0 and config.baseline_s > 0):
-        raise StepTestRefused("baseline and duration must be positive")
+        raise StepTestBadInput("baseline and duration must be positive")
     rec = _Recorder(conn, axis, sysid)
     cmd = CommandClient(conn, target_system=sysid)
     try:
@@ -253,7 +260,7 @@ def run_step_test(conn: Any, config: StepTestConfig, *, sysid: int = 1,
         sp0 = rec.setpoint
         amp = DEFAULT_AMPLITUDE[axis] if config.amplitude is None else config.amplitude
         if not math.isfinite(amp) or amp == 0:
-            raise StepTestRefused("the amplitude must be a non-zero number")
+            raise StepTestBadInput("the amplitude must be a non-zero number")
         target = _target(axis, sp0, amp)
 
         def still_in_mode() -> None:
@@ -310,14 +317,14 @@ def _target(axis: str, sp: Setpoint, amp: float) -> dict[str, float]:
         alt = sp.alt_m + amp
         lo, hi = ALT_RANGE_M
         if not lo <= alt <= hi:
-            raise StepTestRefused(f"altitude setpoint {sp.alt_m:.2f} + {amp:g} m leaves "
+            raise StepTestBadInput(f"altitude setpoint {sp.alt_m:.2f} + {amp:g} m leaves "
                                   f"[{lo:g}, {hi:g}] m")
         return {"alt_m": alt}
     angles = [sp.roll_rad, sp.pitch_rad, sp.yaw_rad]
     i = _ANGLE_INDEX[axis]
     new = math.degrees(angles[i]) + amp
     if abs(amp) > MAX_ANGLE_DEG or abs(new) > MAX_ANGLE_DEG:
-        raise StepTestRefused(f"{axis} setpoint {new:.1f} deg is beyond the step test's "
+        raise StepTestBadInput(f"{axis} setpoint {new:.1f} deg is beyond the step test's "
                               f"{MAX_ANGLE_DEG:g} deg limit")
     angles[i] = math.radians(new)
     return {"roll_rad": angles[0], "pitch_rad": angles[1], "yaw_rad": angles[2]}
@@ -334,8 +341,8 @@ def _result(rec: _Recorder, config: StepTestConfig, axis: str, amp: float, mode:
     y0 = float(np.mean(y[before])) if np.any(before) else float(y[0])
     unit = "m" if axis == "alt" else "deg"
     scale = 1.0 if axis == "alt" else math.radians(1.0)
-    metrics = step_response(t * 1.0, y * scale, step_t_s + 1e-9, y0 * scale,
-                            config.step_size)
+    # the sample at step_t_s is the last one before the step (t = 0 of the response)
+    metrics = step_response(t, y * scale, step_t_s, y0 * scale, config.step_size)
     reference = np.where(t > step_t_s, y0 + amp, y0)
     return StepTestResult(axis, unit, amp, _mode_name(mode).lower(), y0, step_t_s, metrics, t, y,
                           reference, list(rec.controller), restored, list(rec.texts))
