@@ -1,0 +1,95 @@
+"""Cross-check (issue 6): the C++ GNC core and gnc_mirror on the same recorded sensor stream.
+
+A 70 s SIL flight (takeoff in POS_HOLD, +-25 deg pitch and yaw steps in ALT_HOLD that
+saturate the TVC, back to POS_HOLD, position and altitude steps, LAND to touchdown, with
+gusts) is recorded as exactly what ``FlightSoftware`` received: every
+``step(now_us, imu, tof, gnss, power)`` and every command with the step it precedes
+(``firmware/teensy/tools/gnc_crosscheck.py``). ``vtvl_replay`` runs the C++ core over it.
+
+Tolerances (firmware/teensy/README.md "Cross-check"), at the shipped precision (estimator
+in double, control and mixer in float32, core/gnc_real.h): attitude quaternion within
+1e-6 per component, every PWM channel within 0.01 us, the flight-mode sequence identical
+step for step. Measured: quaternion 0 (bit-identical), PWM 7e-4 us. The all-float32 build
+(``vtvl_replay_f32``) is reported beside it and held to looser bounds.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+FW = Path(__file__).resolve().parents[2] / "firmware" / "teensy"
+
+Q_TOL = 1e-6          # quaternion components, shipped precision
+PWM_TOL_US = 0.01     # every PWM channel, shipped precision
+SAT_MISMATCH_FRAC = 1e-3   # saturation bits may flip on float32 rounding at a clamp
+F32_Q_TOL = 1e-3      # all-float32 core: heading walks with rounding (no magnetometer)
+
+
+def _tools():
+    spec = importlib.util.spec_from_file_location("gnc_crosscheck",
+                                                  FW / "tools" / "gnc_crosscheck.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod  # dataclasses look their module up
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.fixture(scope="module")
+def crosscheck(firmware_build, tmp_path_factory):
+    g = _tools()
+    d = tmp_path_factory.mktemp("crosscheck")
+    rec = g.record(d / "flight.bin")
+    cc = g.cpp_replay(firmware_build.exe("vtvl_replay"), rec.stream, d / "cpp.f64")
+    f32 = g.cpp_replay(firmware_build.exe("vtvl_replay_f32"), rec.stream, d / "cpp_f32.f64")
+    return g, rec, cc, f32, d
+
+
+def test_recorded_flight_covers_saturation_and_mode_changes(crosscheck):
+    g, rec, _, _, _ = crosscheck
+    feats = g.flight_features(rec.outputs)
+    assert feats["duration_s"] >= 60.0
+    seq = feats["mode_sequence"]
+    # DISARMED -> ARMED_IDLE -> POS_HOLD -> ALT_HOLD -> POS_HOLD -> LAND -> DISARMED
+    assert seq == [0, 1, 4, 3, 4, 5, 0], seq
+    assert feats["tvc_saturated_steps"] > 50, feats
+    assert feats["rate_sp_saturated_steps"] > 50, feats
+    assert all(ok for _, _, ok, _ in rec.event_log), rec.event_log
+
+
+def test_stream_holds_every_input(crosscheck):
+    """A fresh mirror over the parsed stream reproduces the recorded outputs bit for bit."""
+    g, rec, _, _, _ = crosscheck
+    again, _ = g.python_replay(g.read_stream(rec.stream))
+    assert again.shape == rec.outputs.shape
+    assert np.array_equal(again, rec.outputs)
+
+
+def test_cpp_core_agrees_with_the_mirror(crosscheck):
+    g, rec, cc, _, d = crosscheck
+    c = g.compare(rec.outputs, cc)
+    (d / "comparison.json").write_text(json.dumps(c.__dict__, indent=1))
+    assert c.mode_mismatches == 0, c.summary()
+    assert c.q_max_err <= Q_TOL, c.summary()
+    assert c.pwm_max_err_us <= PWM_TOL_US, c.summary()
+    assert c.tilt_max_err <= 1e-6 and c.alt_max_err <= 1e-6 and c.pos_max_err <= 1e-5, \
+        c.summary()
+    col = g.COLUMNS.index
+    armed = rec.outputs[:, col("armed")] == cc[:, col("armed")]
+    assert armed.all()
+    sat = rec.outputs[:, col("saturation")] != cc[:, col("saturation")]
+    assert np.count_nonzero(sat) <= SAT_MISMATCH_FRAC * c.steps, c.summary()
+
+
+def test_all_float32_core_is_reported(crosscheck):
+    """What an all-float32 estimator would give (README table); modes must still agree."""
+    g, rec, _, f32, d = crosscheck
+    c = g.compare(rec.outputs, f32)
+    (d / "comparison_f32.json").write_text(json.dumps(c.__dict__, indent=1))
+    assert c.mode_mismatches == 0, c.summary()
+    assert c.q_max_err <= F32_Q_TOL, c.summary()
