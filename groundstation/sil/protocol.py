@@ -72,6 +72,10 @@ class VehicleProtocol:
         self._link_enabled = True
         self._text_id = 0
         self.commands_handled = 0
+        #: issue 9 hook: the on-board log (groundstation.onboard_log.OnboardLog) or None.
+        #: It gets record(msg) for every message produced (before the link decisions),
+        #: decorate(msg) for each SYS_STATUS and arm_refusal() before arming.
+        self.onboard_log: Any = None
         if link_kind not in ("usb", "radio"):
             raise ValueError("link_kind must be 'usb' or 'radio'")
         self.link_kind = link_kind
@@ -115,11 +119,20 @@ class VehicleProtocol:
             status = m.MAV_STATE_ACTIVE
         else:
             status = m.MAV_STATE_STANDBY
-        return codec.encode(self.mav, codec.Heartbeat.vehicle(int(st.mode), st.armed, status))
+        hb = codec.encode(self.mav, codec.Heartbeat.vehicle(int(st.mode), st.armed, status))
+        if self.onboard_log is not None:  # issue 9: heartbeats go into the on-board log too
+            self.onboard_log.record(hb)
+        return hb
 
     def send(self, data: Any) -> None:
+        msg = codec.encode(self.mav, data) if not hasattr(data, "pack") else data
+        if self.onboard_log is not None:  # issue 9: logged whether or not the link is up
+            self.onboard_log.record(msg)
+        self._link_send(msg)
+
+    def _link_send(self, msg: Any) -> None:
         if self.link_enabled:
-            self.conn.send(codec.encode(self.mav, data) if not hasattr(data, "pack") else data)
+            self.conn.send(msg)
 
     def status(self, severity: int, text: str) -> None:
         """STATUSTEXT, chunked (MAVLink 2 id/chunk_seq) when longer than 50 characters."""
@@ -218,6 +231,11 @@ class VehicleProtocol:
 
     def _cmd_arm_disarm(self, msg: Any) -> tuple[int, str]:
         if msg.param1 >= 0.5:
+            # issue 9: LOG_REQUIRED refuses arming before the flight software is asked
+            refusal = self.onboard_log.arm_refusal() if self.onboard_log is not None else ""
+            if refusal and not self.fs.state.armed:
+                return self._result(False, "arming refused: " + refusal,
+                                    self.module.MAV_RESULT_TEMPORARILY_REJECTED)
             ok, reason = self.fs.arm()
             return self._result(ok, reason, self.module.MAV_RESULT_TEMPORARILY_REJECTED)
         if int(round(msg.param2)) == FORCE_DISARM_MAGIC:
@@ -299,39 +317,56 @@ class VehicleProtocol:
     # ------------------------------------------------------------------ telemetry
     def telemetry(self, now_us: int, imu: ImuSample | None, tof: TofSample | None,
                   gnss: GnssSample | None, power: PowerSample | None) -> None:
-        """Send what is due after a fast-loop step at ``now_us``."""
+        """Send what is due after a fast-loop step at ``now_us``.
+
+        With an on-board log attached (issue 9) the log first gets every stream at its
+        own rate table (``onboard_log.rates``), independent of the link's.
+        """
+        log = self.onboard_log
         if not self.link_enabled:
-            self.fs.pop_events()
+            if log is None:
+                self.fs.pop_events()
+                return
+            self.flush_events()   # into the on-board log only (the link is down)
+            self._telemetry(now_us, imu, tof, gnss, power, log.rates, log.record)
             return
         if self.signing_enabled and now_us >= self._next_signing_save_us:
             self.save_signing()
         with self.conn.batched():  # one datagram per step, not one per message
-            self._telemetry(now_us, imu, tof, gnss, power)
+            self.flush_events()
+            if log is not None:
+                self._telemetry(now_us, imu, tof, gnss, power, log.rates, log.record)
+            self._telemetry(now_us, imu, tof, gnss, power, self.rates, self._link_send)
 
     def _telemetry(self, now_us: int, imu: ImuSample | None, tof: TofSample | None,
-                   gnss: GnssSample | None, power: PowerSample | None) -> None:
-        self.flush_events()
-        r = self.rates
+                   gnss: GnssSample | None, power: PowerSample | None,
+                   r: TelemetryRates, emit: Callable[[Any], None]) -> None:
+        """Build what ``r`` says is due and hand each message to ``emit``."""
+        mav = self.mav
+
+        def send(data: Any) -> None:
+            emit(codec.encode(mav, data))
+
         st = self.fs.state
         if imu is not None and r.due("HIGHRES_IMU", now_us):
-            self.send(codec.Imu(imu.time_us, imu.accel_m_s2, imu.gyro_rad_s,
+            send(codec.Imu(imu.time_us, imu.accel_m_s2, imu.gyro_rad_s,
                                 fields_updated=0x3F))
         if tof is not None and r.due("VTVL_TOF", now_us):
-            self.send(codec.TofRange(tof.time_us, tof.range_m, tof.valid))
+            send(codec.TofRange(tof.time_us, tof.range_m, tof.valid))
         if gnss is not None and r.due("GPS_RAW_INT", now_us):
-            self.send(codec.Gnss(gnss.time_us, 3 if gnss.fix else 0, gnss.lat_deg,
+            send(codec.Gnss(gnss.time_us, 3 if gnss.fix else 0, gnss.lat_deg,
                                  gnss.lon_deg, 0.0))
         if power is not None and r.due("VTVL_POWER", now_us):
-            self.send(codec.Power(power.time_us, power.voltage_v, power.current_a))
+            send(codec.Power(power.time_us, power.voltage_v, power.current_a))
         if r.due("VTVL_STATE", now_us):
-            self.send(codec.VehicleState(now_us, st.pos_enu_m, st.vel_enu_m_s, st.q,
+            send(codec.VehicleState(now_us, st.pos_enu_m, st.vel_enu_m_s, st.q,
                                          st.rates_body_rad_s, st.tilt_rad,
                                          int(st.estimator_flags), int(st.failsafe_flags),
                                          int(st.mode), st.armed))
         if r.due("VTVL_ACTUATORS", now_us):
             a = st.actuators
             p = a.pwm
-            self.send(codec.Actuators(now_us, a.gimbal_pitch_rad, a.gimbal_yaw_rad,
+            send(codec.Actuators(now_us, a.gimbal_pitch_rad, a.gimbal_yaw_rad,
                                       a.main_throttle, a.roll_left_throttle,
                                       a.roll_right_throttle, round(p.tvc_pitch_us),
                                       round(p.tvc_yaw_us), round(p.main_us),
@@ -339,30 +374,33 @@ class VehicleProtocol:
                                       int(st.saturation)))
         if r.due("VTVL_CONTROLLER", now_us):
             for axis, loop, info in st.controller_records():
-                self.send(codec.ControllerRecord(now_us, int(axis), int(loop), info.setpoint,
+                send(codec.ControllerRecord(now_us, int(axis), int(loop), info.setpoint,
                                                  info.measurement, info.error, info.p,
                                                  info.i, info.d, info.ff, info.output,
                                                  bool(info.saturated)))
         if r.due("VTVL_SETPOINT", now_us):
             sp = st.setpoint
-            self.send(codec.Setpoint(int(sp.mask), st.q_sp, sp.roll_rad, sp.pitch_rad,
+            send(codec.Setpoint(int(sp.mask), st.q_sp, sp.roll_rad, sp.pitch_rad,
                                      sp.yaw_rad, sp.alt_m, sp.east_m, sp.north_m,
                                      sp.throttle, target_system=0, target_component=0))
         boot_ms = now_us // 1000
         if r.due("ATTITUDE_QUATERNION", now_us):
-            self.send(codec.Attitude(boot_ms, st.q, st.rates_body_rad_s))
+            send(codec.Attitude(boot_ms, st.q, st.rates_body_rad_s))
         if r.due("LOCAL_POSITION_NED", now_us):
-            self.send(codec.LocalPosition(boot_ms, st.pos_enu_m, st.vel_enu_m_s))
+            send(codec.LocalPosition(boot_ms, st.pos_enu_m, st.vel_enu_m_s))
         if r.due("SERVO_OUTPUT_RAW", now_us):
             p = st.actuators.pwm
-            self.send(codec.ServoOutputs(now_us, 0, tuple(round(x) for x in (
+            send(codec.ServoOutputs(now_us, 0, tuple(round(x) for x in (
                 p.main_us, p.tvc_pitch_us, p.tvc_yaw_us, p.roll_left_us, p.roll_right_us))))
         v = st.battery_v
         if v is not None:
             if r.due("SYS_STATUS", now_us):
-                self.send(codec.Battery("SYS_STATUS", v))
+                sys_status = codec.encode(mav, codec.Battery("SYS_STATUS", v))
+                if self.onboard_log is not None:  # issue 9: MAV_SYS_STATUS_LOGGING bits
+                    self.onboard_log.decorate(sys_status)
+                emit(sys_status)
             if r.due("BATTERY_STATUS", now_us):
-                self.send(codec.Battery("BATTERY_STATUS", v))
+                send(codec.Battery("BATTERY_STATUS", v))
 
 
 def _param_name(raw: Any) -> str:

@@ -36,6 +36,17 @@ class ServeOptions:
     poll_every_steps: int = 2     # service the link every 4 ms of simulated time
     link_kind: str = "usb"        # SETUP_SIGNING is accepted over "usb" only
     storage_dir: Path | None = None   # persists the signing key/timestamp across reboots
+    sd_dir: Path | None = None        # issue 9: directory standing in for the SD card
+    sd_capacity_bytes: int | None = None  # the stand-in card's size (None: unbounded)
+
+
+def _sd_card(opt: ServeOptions):
+    """The card stand-in for ``sd_dir`` (issue 9), or None."""
+    if opt.sd_dir is None:
+        return None
+    from groundstation.onboard_log.card import SdCard
+
+    return SdCard(opt.sd_dir, opt.sd_capacity_bytes)
 
 
 class ServedVehicle:
@@ -51,7 +62,8 @@ class ServedVehicle:
                                gcs_heartbeat=False)
         store = SigningStore(opt.storage_dir / "signing.json") if opt.storage_dir else None
         self.vehicle = SilVehicle(scenario, seed=opt.seed, params=opt.params, conn=self.conn,
-                                  link_kind=opt.link_kind, signing_store=store)
+                                  link_kind=opt.link_kind, signing_store=store,
+                                  sd_card=_sd_card(opt))
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self.error: BaseException | None = None
@@ -75,6 +87,8 @@ class ServedVehicle:
         finally:
             if v.protocol is not None:
                 v.protocol.save_signing()  # a clean shutdown stores the last timestamp
+            if v.onboard_log is not None:
+                v.onboard_log.close()      # issue 9: write what is queued, close the file
             self.conn.close()
 
     def start(self) -> ServedVehicle:

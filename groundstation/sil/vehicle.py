@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from typing import Any
 
 from groundstation.gnc_mirror.enums import FlightMode, SetpointMask
 from groundstation.gnc_mirror.flight_software import FlightSoftware, Setpoint
@@ -77,7 +78,8 @@ class SilVehicle:
     def __init__(self, scenario: Scenario, *, seed: int = 0, params: ParamTable | None = None,
                  conn: Connection | None = None, vehicle: VehicleDescription = DEFAULT_VEHICLE,
                  plant: VehicleDescription | None = None, effects: Effects | None = None,
-                 link_kind: str = "usb", signing_store: SigningStore | None = None) -> None:
+                 link_kind: str = "usb", signing_store: SigningStore | None = None,
+                 sd_card: Any = None) -> None:
         self.scenario = scenario
         self.vehicle = vehicle
         self.sim = Simulator(sim_config(scenario, seed, plant or vehicle, effects))
@@ -86,6 +88,12 @@ class SilVehicle:
         self.protocol = proto.VehicleProtocol(
             conn, self.fs, lambda: self.sim.t_us, link_kind=link_kind,
             signing_store=signing_store) if conn is not None else None
+        # issue 9: the on-board log on a card stand-in (an onboard_log.SdCard), when given
+        self.onboard_log = None
+        if sd_card is not None and self.protocol is not None:
+            from groundstation.onboard_log.onboard import OnboardLog
+
+            self.onboard_log = OnboardLog(self.protocol, sd_card)
         self.release_us = int(round(scenario.release_s * 1e6))
         self._airborne_start = scenario.start == "hover"
         self.sim.held = self._airborne_start
@@ -146,6 +154,8 @@ class SilVehicle:
             sim.set_actuators(pwm)
         if self.protocol is not None:
             self.protocol.telemetry(now, imu, tof, gnss, power)
+            if self.onboard_log is not None:  # issue 9: arm/disarm files, status, FTP/LOG_*
+                self.onboard_log.step(now)
         elif fs.state.events:
             fs.pop_events()
         self.steps += 1
@@ -169,6 +179,9 @@ class SilVehicle:
     def _apply(self, event) -> tuple[bool, str]:
         fs = self.fs
         if event.action == "arm":
+            refusal = self.onboard_log.arm_refusal() if self.onboard_log is not None else ""
+            if refusal:  # issue 9: LOG_REQUIRED and the card not ready
+                return (False, "arming refused: " + refusal)
             return fs.arm()
         if event.action == "calibrate":
             return fs.calibrate(gyro=True, level=False)
