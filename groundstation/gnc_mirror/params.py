@@ -77,18 +77,18 @@ PARAM_DEFS: tuple[ParamDef, ...] = (
     _p(10, "RATE_ROLL_P", 0.4, 0.0, 5.0, "1/(rad/s)", "Roll rate P"),
     _p(11, "RATE_ROLL_I", 0.2, 0.0, 10.0, "1/rad", "Roll rate I"),
     _p(12, "RATE_ROLL_D", 0.005, 0.0, 0.5, "1/(rad/s2)", "Roll rate D (on measurement)"),
-    _p(13, "RATE_PITCH_P", 0.8, 0.0, 5.0, "1/(rad/s)", "Pitch rate P"),
-    _p(14, "RATE_PITCH_I", 0.2, 0.0, 10.0, "1/rad", "Pitch rate I"),
+    _p(13, "RATE_PITCH_P", 1.1, 0.0, 5.0, "1/(rad/s)", "Pitch rate P"),
+    _p(14, "RATE_PITCH_I", 1.5, 0.0, 10.0, "1/rad", "Pitch rate I"),
     _p(15, "RATE_PITCH_D", 0.01, 0.0, 0.5, "1/(rad/s2)", "Pitch rate D (on measurement)"),
-    _p(16, "RATE_YAW_P", 0.8, 0.0, 5.0, "1/(rad/s)", "Yaw rate P"),
-    _p(17, "RATE_YAW_I", 0.2, 0.0, 10.0, "1/rad", "Yaw rate I"),
+    _p(16, "RATE_YAW_P", 1.1, 0.0, 5.0, "1/(rad/s)", "Yaw rate P"),
+    _p(17, "RATE_YAW_I", 1.5, 0.0, 10.0, "1/rad", "Yaw rate I"),
     _p(18, "RATE_YAW_D", 0.01, 0.0, 0.5, "1/(rad/s2)", "Yaw rate D (on measurement)"),
     _p(19, "RATE_I_MAX", 0.3, 0.0, 1.0, "norm", "Rate-loop integrator clamp (|I term|)"),
     _p(20, "RATE_D_LPF_HZ", 30.0, 0.0, 250.0, "Hz", "Rate-loop derivative low-pass (0 = off)"),
     # --- altitude loop: m -> thrust fraction -----------------------------------------
-    _p(30, "ALT_P", 0.25, 0.0, 5.0, "1/m", "Altitude P: m -> thrust fraction"),
+    _p(30, "ALT_P", 0.5, 0.0, 5.0, "1/m", "Altitude P: m -> thrust fraction"),
     _p(31, "ALT_I", 0.05, 0.0, 5.0, "1/(m s)", "Altitude I"),
-    _p(32, "ALT_D", 0.2, 0.0, 5.0, "s/m", "Altitude D on measured climb rate"),
+    _p(32, "ALT_D", 0.4, 0.0, 5.0, "s/m", "Altitude D on measured climb rate"),
     _p(33, "ALT_I_MAX", 0.2, 0.0, 1.0, "frac", "Altitude integrator clamp"),
     _p(34, "HOVER_THR", _V.hover_thrust_fraction, 0.05, 0.95, "frac",
        "Hover thrust fraction (altitude feed-forward)"),
@@ -159,13 +159,13 @@ PARAM_DEFS: tuple[ParamDef, ...] = (
        "AHRS converged: accel vs estimated up within this ..."),
     _p(105, "AHRS_CONV_TIME", 0.5, 0.0, 10.0, "s", "... for this long"),
     _p(106, "CAL_TIME", 1.0, 0.1, 10.0, "s", "Rest-calibration averaging time"),
-    _p(107, "AHRS_BETA_FLT", 0.005, 0.0, 2.0, "rad/s",
+    _p(107, "AHRS_BETA_FLT", 0.0005, 0.0, 2.0, "rad/s",
        "Madgwick gain in flight modes (the accel sees thrust, not gravity)"),
     _p(108, "MEKF_ACC_N_FLT", 5.0, 0.01, 100.0, "m/s2",
        "MEKF accel noise sigma in flight modes (ground: 0.5)"),
     # --- navigation (complementary filters, navigation.Navigator) -----------------------
     _p(120, "NAV_ALT_TAU", 0.5, 0.05, 10.0, "s", "Altitude filter time constant (ToF vs IMU)"),
-    _p(121, "NAV_HOR_TAU", 2.0, 0.2, 60.0, "s", "Horizontal filter time constant (GNSS vs IMU)"),
+    _p(121, "NAV_HOR_TAU", 10.0, 0.2, 60.0, "s", "Horizontal filter time constant (GNSS vs IMU)"),
     _p(122, "NAV_TOF_GATE", 0.3, 0.02, 5.0, "m", "ToF innovation gate on altitude"),
     _p(123, "NAV_TOF_RESET", 15, 1, 1000, "", "Gated ToF readings in a row before re-init",
        "int"),
@@ -201,31 +201,50 @@ PARAM_SETS: dict[str, dict[str, float]] = {
         "RATE_ROLL_P": 0.12, "RATE_ROLL_I": 0.02, "RATE_ROLL_D": 0.002,
         "RATE_PITCH_P": 0.12, "RATE_PITCH_I": 0.02, "RATE_PITCH_D": 0.002,
         "RATE_YAW_P": 0.10, "RATE_YAW_I": 0.01, "RATE_YAW_D": 0.001,
-        "AHRS_BETA": 0.08, "ROLL_MIX_SCALE": 0.15,
+        "AHRS_BETA": 0.08, "AHRS_BETA_FLT": 0.08, "ROLL_MIX_SCALE": 0.15,
     },
 }
 
 RETUNE_NOTES = """\
 Why the defaults differ from the paper's gains (VEHICLE.md "GNC as the paper designs it").
+Final values were chosen on the SIL simulator (groundstation/sim, default sensor noise,
+README "Flight performance (SIL)"); the linear figures below explain them.
+
+Estimator. In flight the accelerometer measures the thrust's specific force (along x_B
+whatever the tilt), not gravity, so Madgwick at the paper's beta 0.08 pulled the
+estimate towards "upright" at up to 4.6 deg/s while the position loop tilted the
+vehicle: the truth drifted 14 deg RMS from upright in hover. AHRS_BETA_FLT 0.0005 rad/s
+(0.03 deg/s) in the flying modes: attitude from the calibrated gyro (bias random walk
+~0.01 deg/s over a flight), the accelerometer only bounding the long-term drift; the
+paper's 0.08 stays on the ground (AHRS_BETA). MEKF likewise (MEKF_ACC_N_FLT 5 m/s^2).
+With the attitude held by the gyro, the navigator can trust the IMU longer:
+NAV_HOR_TAU 10 s (was 2 s) filters the GNSS error's random-walk part (its Gauss-Markov
+error moves ~0.27 m per sqrt(s) over seconds: with tau 2 s the velocity estimate
+carried 0.2-0.3 m/s of it into the position loop's D term, 2-3 deg of tilt jitter).
 
 Tilt axes (TVC): a normalised command u gives torque l T sin(TVC_MAX) u, i.e. an angular
 acceleration b = 0.35 m * 28.4 N * sin 20 deg / 0.35 kg m^2 = 9.7 rad/s^2 per unit u.
 The rate loop's bandwidth is b * RATE_P and the angle loop closes
 s^2 + b RATE_P s + b RATE_P ATT_P = 0, damping 0.5 sqrt(b RATE_P / ATT_P).
 Paper (RATE_P 0.12, ATT_P 3): rate bandwidth 1.2 rad/s, damping 0.31, settling ~7 s.
-Default (RATE_P 0.8, ATT_P 4): rate bandwidth 7.8 rad/s, damping 0.70, natural frequency
-5.6 rad/s; still well below the servo's ~25 ms latency + 20 ms PWM frame (~20 deg of phase
-at 7.8 rad/s).
+Default (RATE_P 1.1, ATT_P 4): rate bandwidth 10.7 rad/s, damping 0.82, natural
+frequency 6.5 rad/s, still below the servo's ~25 ms latency + 20 ms PWM frame.
+RATE_PITCH/YAW_I 1.5 (was 0.2): a held 10 deg tilt accelerates the vehicle and the
+growing cross-flow drag torque (centre of pressure above the CG) sagged the angle by
+0.8 deg at I 0.2 (never inside +-5 %); at 1.5 the integrator follows it (10 deg step in
+SIL: 3-6 % overshoot, settled in 0.5-0.7 s).
 Roll axis (fans): b = 2 * 0.10 m * 2.16 N * ROLL_MIX_SCALE / 0.012 kg m^2 = 18 rad/s^2
 at scale 0.5 (5.4 at the paper's 0.15). Paper: damping 0.23. Default (RATE_ROLL_P 0.4,
 ATT_ROLL_P 3): rate bandwidth 7.2 rad/s, damping 0.77, below the fans' 0.05 s spool lag
 (20 rad/s).
-Altitude: dz''/d(thrust) = g / HOVER_THR = 15.2 m/s^2; ALT_P 0.25, ALT_D 0.2 give 1.95 rad/s
-at damping 0.78 (the main fan's 0.15 s spool lag costs 17 deg there).
+Altitude: dz''/d(thrust) = g / HOVER_THR = 15.2 m/s^2. ALT_P 0.5, ALT_D 0.4 (were 0.25,
+0.2): 2.8 rad/s at damping 1.1 on paper; the main fan's 0.15 s spool lag and the 50 Hz
+loop make it ~10 % overshoot on a 0.5 m step in SIL (25 % at the old gains). The thrust
+feed-forward is corrected for the pack voltage (MOT_BAT_COMP, thrust ~ V^2): on a full
+8S pack the old feed-forward was 15 % high and the vehicle climbed 25 cm on release.
 Position: dx''/dtilt = g; POS_P 0.1, POS_D 0.16: 1 rad/s at damping 0.8, well inside the
-attitude loop.
-These were checked on the rigid-body attitude integrator of tests/gnc_mirror; the
-simulator (next issue) decides the final values.
+attitude loop (kept: softer gains held the hover attitude no better and landed worse in
+gusts).
 """
 
 
