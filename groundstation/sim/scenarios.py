@@ -121,6 +121,8 @@ BUILTIN: dict[str, Scenario] = {s.name: s for s in (
     _step("roll-step", "roll", 10.0, "10 deg roll (about the long axis) step from hover."),
     _step("altitude-step", "alt", 0.5, "Altitude step 1.0 -> 1.5 m from hover."),
     _TAKEOFF,
+    replace(_TAKEOFF, name="takeoff-hover-land-gust", gust_max_m_s=3.0,
+            description="takeoff-hover-land with gusts up to 3 m/s (the landing target)."),
     _hover("gust", "Hover with gusts up to 3 m/s.", duration_s=20.0, gust_max_m_s=3.0),
     _fault("imu_dropout", "IMU dropout at 5 s: the IMU-stale failsafe must kill."),
     _fault("gnss_loss", "GNSS lost at 5 s: position hold degrades to altitude hold."),
