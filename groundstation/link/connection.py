@@ -332,7 +332,10 @@ class Connection:
         t_us = self.clock.unix_time_us() if hooks else 0
         subscribers = self._subscribers
         for msg in msgs:
-            msg_id = msg.id
+            # the header's ID: ``msg.id`` is a *field* of HIGHRES_IMU, STATUSTEXT,
+            # BATTERY_STATUS, LOG_ENTRY, LOG_DATA... (an IMU sample with id 0 counted as
+            # a heartbeat; a STATUSTEXT or LOG_DATA with id 111 was taken for TIMESYNC)
+            msg_id = msg._header.msgId
             if hooks and msg_id != MSG_ID_SETUP_SIGNING:
                 frame = bytes(msg.get_msgbuf())
                 for hook in list(hooks):
