@@ -1,0 +1,261 @@
+"""The HIL bridge: the Python simulator flying real flight software over MAVLink HIL.
+
+Lockstep (``dialects/vtvl.xml`` top comment): every fast-loop period (2 ms) the bridge
+advances the simulator, sends what the sensors produced -- ``HIL_GPS``, ``VTVL_TOF`` and
+``VTVL_POWER`` when due, then one ``HIL_SENSOR`` with the newest IMU sample -- and waits
+for the one ``HIL_ACTUATOR_CONTROLS`` stamped with that HIL_SENSOR's ``time_usec``. Its
+controls go back into the simulator as PWM through
+:meth:`ActuatorPwm.from_hil_controls` (the dialect's channel map), so the firmware's
+mixer and inverse linkage are in the loop and the simulator applies the servo, linkage
+and ESC physics. Nothing is sent until the previous answer is in: the flight software
+never runs ahead or behind the simulation, whatever the speed of either side.
+
+The transport is whatever :class:`~groundstation.link.connection.Connection` opens:
+UDP to the host SITL process, a serial port to a real Teensy (``serial:/dev/ttyACM0``),
+or a pty to the SITL in ``--serial`` mode. The same connection carries the ground
+station's side (heartbeats, commands, parameters, telemetry): the bridge delivers every
+other message to the connection's subscribers as usual, and hands them to
+``on_message`` so a dashboard or a runner sees them.
+
+Sensor samples are stamped with the step time (the time the flight software consumes
+them), like the SIL vehicle does; the wire's float32 and 1e-7 deg are their precision.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from typing import Any
+
+from groundstation.gnc_mirror.types import ActuatorPwm
+from groundstation.link.connection import Connection
+from groundstation.link.errors import LinkError, LinkTimeout
+from groundstation.sim.simulator import Simulator
+
+FAST_PERIOD_US = 2000            # the flight software's fast loop (500 Hz)
+DEFAULT_ANSWER_TIMEOUT_S = 2.0   # wall time to wait for one HIL_ACTUATOR_CONTROLS
+MSG_ID_HIL_ACTUATOR_CONTROLS = 93
+HIL_SENSOR_ACC_GYRO = 0x3F       # fields_updated: x/y/z acc + x/y/z gyro
+MAV_MODE_FLAG_SAFETY_ARMED = 128
+MAV_MODE_FLAG_HIL_ENABLED = 32
+GPS_FIX_3D, GPS_NO_FIX = 3, 1
+_UINT16_UNKNOWN = 65535
+
+
+class HilTimeout(LinkTimeout):
+    """The flight software did not answer a HIL_SENSOR in time."""
+
+    def __init__(self, time_usec: int, timeout_s: float, url: str) -> None:
+        self.time_usec = time_usec
+        super().__init__(f"no HIL_ACTUATOR_CONTROLS for HIL_SENSOR time_usec={time_usec} "
+                         f"within {timeout_s:g} s on {url}")
+
+
+class HilProtocolError(LinkError):
+    """The flight software broke the lockstep (an answer nobody asked for)."""
+
+
+@dataclass
+class LockstepStats:
+    """Counters of one bridge session."""
+
+    hil_sensor_sent: int = 0
+    hil_actuator_received: int = 0
+    stale_answers: int = 0        # answers whose time_usec was not the pending sample's
+    hil_gps_sent: int = 0
+    tof_sent: int = 0
+    power_sent: int = 0
+    imu_gaps: int = 0             # fast periods without an IMU sample (dropout fault)
+    other_messages: int = 0       # telemetry, acks, ... delivered while waiting
+    wait_s: float = 0.0           # wall time spent waiting for answers
+    max_wait_s: float = 0.0
+
+    def snapshot(self) -> dict[str, Any]:
+        d = asdict(self)
+        n = max(1, self.hil_actuator_received)
+        d["mean_round_trip_us"] = self.wait_s / n * 1e6
+        return d
+
+
+class HilBridge:
+    """Step a :class:`Simulator` in lockstep with flight software on ``conn``.
+
+    Parameters
+    ----------
+    conn : the ground-station-side connection to the flight software (system 255/190,
+        the vehicle answers as 1/1). Its clock is not touched; a runner that wants
+        session time to follow the simulation sets its :class:`SimClock`.
+    sim : the simulator; its ``dt_s`` must divide the fast period.
+    answer_timeout_s : wall time to wait for each answer before :class:`HilTimeout`.
+    on_message : called with every other message received while waiting.
+    strict : raise :class:`HilProtocolError` on an answer with the wrong ``time_usec``
+        instead of counting it in ``stats.stale_answers``.
+    """
+
+    def __init__(self, conn: Connection, sim: Simulator, *,
+                 answer_timeout_s: float = DEFAULT_ANSWER_TIMEOUT_S,
+                 on_message: Callable[[Any], None] | None = None,
+                 fast_period_us: int = FAST_PERIOD_US, strict: bool = False) -> None:
+        if fast_period_us % sim.dt_us:
+            raise ValueError(f"fast period {fast_period_us} us is not a whole number of "
+                             f"{sim.dt_us} us physics steps")
+        self.conn = conn
+        self.sim = sim
+        self.mav = conn.mav
+        self.answer_timeout_s = float(answer_timeout_s)
+        self.on_message = on_message
+        self.strict = strict
+        self.fast_period_us = fast_period_us
+        self._substeps = fast_period_us // sim.dt_us
+        self.stats = LockstepStats()
+        #: the last answer: controls[0:5], its mode flags and the PWM derived from it
+        self.last_controls: tuple[float, ...] | None = None
+        self.last_mode = 0
+        self.last_pwm: ActuatorPwm | None = None
+        #: every answer's time_usec, in order (tests check the lockstep with it)
+        self.answer_times: list[int] | None = None
+
+    # ------------------------------------------------------------------ state
+    @property
+    def t_us(self) -> int:
+        return self.sim.t_us
+
+    @property
+    def vehicle_armed(self) -> bool:
+        """The SAFETY_ARMED flag of the last answer (the flight software's own word)."""
+        return bool(self.last_mode & MAV_MODE_FLAG_SAFETY_ARMED)
+
+    def record_answers(self, on: bool = True) -> None:
+        """Keep every answer's ``time_usec`` in :attr:`answer_times`."""
+        self.answer_times = [] if on else None
+
+    # ------------------------------------------------------------------ the loop
+    def advance(self) -> int:
+        """Physics for one fast period; returns the new simulation time [us]."""
+        self.sim.step(self._substeps)
+        return self.sim.t_us
+
+    def exchange(self, apply: bool = True) -> ActuatorPwm | None:
+        """Send the sensors due now, wait for the answer, apply its PWM (if ``apply``).
+
+        Returns the answer's PWM, or None when no IMU sample was due (an IMU dropout:
+        nothing is sent that the flight software would answer, the last PWM stays).
+        """
+        with self.batch():
+            stamp = self.send_sensors()
+        return self.receive(stamp, apply)
+
+    def batch(self) -> contextlib.AbstractContextManager[Any]:
+        """Frames sent inside go out in one write (one datagram: one wake-up of the
+        flight software per step) when the connection supports batching."""
+        batched = getattr(self.conn, "batched", None)
+        return batched() if batched is not None else contextlib.nullcontext()
+
+    def send_sensors(self) -> int | None:
+        """Send what the sensors produced since the last call; the HIL_SENSOR's
+        ``time_usec``, or None when no IMU sample was due (nothing to answer)."""
+        sim = self.sim
+        now = sim.t_us
+        due = sim.sensors_due()
+        mav = self.mav
+        send = self.conn.send
+        st = self.stats
+        if due.gnss is not None:
+            g = due.gnss
+            send(mav.hil_gps_encode(now, GPS_FIX_3D if g.fix else GPS_NO_FIX,
+                                    int(round(g.lat_deg * 1e7)), int(round(g.lon_deg * 1e7)),
+                                    0, 100, 100, _UINT16_UNKNOWN, 0, 0, 0, _UINT16_UNKNOWN,
+                                    10 if g.fix else 0))
+            st.hil_gps_sent += 1
+        if due.tof is not None:
+            send(mav.vtvl_tof_encode(now, due.tof.range_m, 1 if due.tof.valid else 0))
+            st.tof_sent += 1
+        if due.power is not None:
+            send(mav.vtvl_power_encode(now, due.power.voltage_v, due.power.current_a))
+            st.power_sent += 1
+        if not due.imu:
+            st.imu_gaps += 1
+            return None
+        imu = due.imu[-1]
+        a, w = imu.accel_m_s2, imu.gyro_rad_s
+        send(mav.hil_sensor_encode(now, a[0], a[1], a[2], w[0], w[1], w[2], 0.0, 0.0, 0.0,
+                                   101325.0, 0.0, 0.0, 20.0, HIL_SENSOR_ACC_GYRO, 0))
+        st.hil_sensor_sent += 1
+        return now
+
+    def receive(self, stamp: int | None, apply: bool = True) -> ActuatorPwm | None:
+        """Wait for the answer to the HIL_SENSOR stamped ``stamp`` and apply it; with
+        ``stamp`` None only service the link."""
+        if stamp is None:
+            self.poll_once()
+            return None
+        answer = self._wait_answer(stamp)
+        controls = tuple(answer.controls[:5])
+        self.last_controls = controls
+        self.last_mode = answer.mode
+        pwm = ActuatorPwm.from_hil_controls(controls)
+        self.last_pwm = pwm
+        if apply:
+            self.sim.set_actuators(pwm)
+        return pwm
+
+    def step(self, apply: bool = True) -> ActuatorPwm | None:
+        """:meth:`advance` then :meth:`exchange`."""
+        self.advance()
+        return self.exchange(apply)
+
+    def poll_once(self, timeout_s: float = 0.0) -> list[Any]:
+        """Service the connection without waiting for an answer (between steps)."""
+        msgs = self.conn.poll(timeout_s)
+        self._deliver(msgs, None)
+        return msgs
+
+    # ------------------------------------------------------------------ internals
+    def _deliver(self, msgs: list[Any], pending: int | None) -> Any | None:
+        """Hand non-HIL messages on; return the answer to ``pending`` if among them."""
+        found = None
+        on_message = self.on_message
+        st = self.stats
+        for m in msgs:
+            if m.get_msgId() == MSG_ID_HIL_ACTUATOR_CONTROLS:
+                if pending is not None and m.time_usec == pending and found is None:
+                    found = m
+                else:
+                    st.stale_answers += 1
+                    if self.strict:
+                        raise HilProtocolError(
+                            f"HIL_ACTUATOR_CONTROLS time_usec={m.time_usec} while "
+                            f"{pending} was pending")
+                continue
+            st.other_messages += 1
+            if on_message is not None:
+                on_message(m)
+        return found
+
+    def _wait_answer(self, stamp: int) -> Any:
+        conn = self.conn
+        t0 = time.perf_counter()
+        deadline = t0 + self.answer_timeout_s
+        while True:
+            left = deadline - time.perf_counter()
+            msgs = conn.poll(min(0.05, max(0.0, left)))
+            if msgs:
+                found = self._deliver(msgs, stamp)
+                if found is not None:
+                    break
+            elif left <= 0:
+                raise HilTimeout(stamp, self.answer_timeout_s, str(conn.url))
+        waited = time.perf_counter() - t0
+        st = self.stats
+        st.hil_actuator_received += 1
+        st.wait_s += waited
+        if waited > st.max_wait_s:
+            st.max_wait_s = waited
+        if self.answer_times is not None:
+            self.answer_times.append(found.time_usec)
+        return found
+
+
+__all__ = ["HilBridge", "HilTimeout", "HilProtocolError", "LockstepStats", "FAST_PERIOD_US"]
