@@ -27,6 +27,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from groundstation.link.framing import frame_msgid
 from groundstation.sil.telemetry import DEFAULT_INTERVALS_US, ON_EVENT, TelemetryRates
 
 from .card import STATE_TEXT, CardState, SdCard
@@ -121,15 +122,13 @@ class OnboardLog:
 
     def _frame_hook(self, direction: str, frame: bytes, _t_us: int) -> None:
         if direction == "rx":
-            from groundstation.link.framing import frame_msgid
-
             if frame_msgid(frame) in COMMAND_MSG_IDS:
                 self.logger.record_frame(frame, self.now_us())
 
     def _on_message(self, msg: Any) -> None:
         if not self.protocol.link_enabled:
             return
-        mid = msg.id
+        mid = msg.get_msgId()   # not msg.id: LOG_REQUEST_DATA has an `id` field
         if mid == 110:        # FILE_TRANSFER_PROTOCOL
             if msg.target_system in (0, self.conn.system_id) and (
                     msg.target_component in (0, self.conn.component_id)):
