@@ -53,6 +53,15 @@ app.add_typer(vehicle_ops_app)  # no name: arm, disarm, kill, mode, setpoint, ca
 from groundstation.commands.tune_cmd import tune_app  # noqa: E402
 
 app.add_typer(tune_app, name="tune")
+from groundstation.commands.sitl_cmd import sitl_app  # noqa: E402
+
+app.add_typer(sitl_app, name="sitl")
+from groundstation.commands.hil_cmd import hil_app  # noqa: E402
+
+app.add_typer(hil_app, name="hil")
+from groundstation.commands.firmware_cmd import firmware_app  # noqa: E402
+
+app.add_typer(firmware_app, name="firmware")
 
 
 def main() -> None:  # pragma: no cover - console entry
