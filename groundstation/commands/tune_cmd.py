@@ -34,18 +34,75 @@ def _fmt(v, unit: str = "", digits: int = 3) -> str:
     return f"{v:.{digits}g}{unit}"
 
 
-def _live_dashboard(conn):
-    """A live dashboard logger for ``conn`` if :mod:`groundstation.dashboard` offers one
-    (``groundstation.dashboard.live``); None otherwise. Optional: the step test's
-    telemetry is also in ``--tlog`` for ``vtvl replay``."""
-    import importlib
-    import importlib.util
+def _open_dashboard(show: bool, save_rrd: Path | None):
+    """(Dashboard, LiveDashboard) from :mod:`groundstation.dashboard`, or (None, None)
+    when neither a viewer nor a recording is asked for."""
+    if not show and save_rrd is None:
+        return None, None
+    from groundstation.dashboard.live import LiveDashboard
+    from groundstation.dashboard.viewer import ViewerError, open_dashboard
 
-    if importlib.util.find_spec("groundstation.dashboard.live") is None:
-        return None
-    live = importlib.import_module("groundstation.dashboard.live")
-    attach = getattr(live, "attach", None)
-    return attach(conn) if callable(attach) else None
+    try:
+        dash = open_dashboard(save=save_rrd, viewer=show)
+    except (ViewerError, OSError) as exc:
+        fail(f"cannot start the dashboard: {exc}")
+    return dash, LiveDashboard(dash.rec)
+
+
+def _close_dashboard(dash, live, serve: bool) -> None:
+    """Flush; a served web viewer is kept until Ctrl-C (the page must outlive logging)."""
+    import time
+
+    live.close()
+    if serve and dash.viewer is not None and dash.viewer.web_port:
+        typer.echo(f"web viewer: {dash.url}  (serving on 127.0.0.1; Ctrl-C to stop)", err=True)
+        try:
+            while dash.viewer.proc.poll() is None:
+                time.sleep(0.2)
+        except KeyboardInterrupt:
+            pass
+        finally:
+            dash.stop_viewer()
+    else:
+        dash.close()
+
+
+def _run_step(conn, cfg, show_progress: bool):
+    """The step test with its failures as one-line errors and exit codes."""
+    from groundstation.link.commands import CommandRejected, CommandTimeout
+    from groundstation.tuning.step_test import (
+        StepTestAborted,
+        StepTestBadInput,
+        StepTestRefused,
+        StepTestTimeout,
+        run_step_test,
+    )
+
+    bar = typer.progressbar(length=1000, label=f"{cfg.axis} step", file=sys.stderr) \
+        if show_progress else None
+
+    def progress(frac: float) -> None:
+        if bar is not None:
+            bar.update(int(frac * 1000) - bar.pos)
+
+    try:
+        if bar is None:
+            return run_step_test(conn, cfg)
+        with bar:
+            return run_step_test(conn, cfg, progress=progress)
+    except StepTestBadInput as exc:
+        fail(f"tune step: {exc}", EXIT_USAGE)
+    except StepTestRefused as exc:
+        fail(f"tune step refused: {exc}", EXIT_REFUSED)
+    except StepTestAborted as exc:
+        fail(f"tune step aborted: {exc}", EXIT_REFUSED)
+    except StepTestTimeout as exc:
+        fail(f"tune step: {exc}", EXIT_TIMEOUT)
+    except CommandRejected as exc:
+        fail(f"tune step: the vehicle refused the step setpoint: {exc.reason or exc}",
+             EXIT_REFUSED)
+    except CommandTimeout as exc:
+        fail(f"tune step: {exc}", EXIT_TIMEOUT)
 
 
 @tune_app.command("step")
@@ -64,8 +121,11 @@ def step_command(
                                          "the axis's PID terms as CSV."),
     tlog: Path | None = typer.Option(None, "--tlog", help="Record the test's telemetry "
                                      "(`vtvl replay FILE` shows it in the dashboard)."),
-    dashboard: bool = typer.Option(False, "--dashboard", help="Also log live to the "
-                                   "dashboard, when groundstation.dashboard offers it."),
+    dashboard: bool = typer.Option(False, "--dashboard", help="Show the test live in the "
+                                   "dashboard (native viewer with a display, else the web "
+                                   "viewer on 127.0.0.1, served until Ctrl-C)."),
+    save_rrd: Path | None = typer.Option(None, "--save-rrd", help="Record the dashboard "
+                                         "of the test to this .rrd (open it with rerun)."),
     connect: str = connect_option(),
     as_json: bool = json_option(),
 ) -> None:
@@ -80,69 +140,52 @@ def step_command(
       vtvl tune step --axis pitch --amplitude 5
       vtvl tune step --axis alt --amplitude 0.3 --json
       vtvl tune step --axis roll --save-csv roll.csv --tlog roll.tlog
+      vtvl tune step --axis yaw --dashboard --save-rrd yaw.rrd
     """
-    from groundstation.link.commands import CommandRejected, CommandTimeout
-    from groundstation.tuning.step_test import (
-        StepTestAborted,
-        StepTestBadInput,
-        StepTestConfig,
-        StepTestRefused,
-        StepTestTimeout,
-        run_step_test,
-    )
+    from groundstation.tuning.step_test import StepTestConfig
 
     if amplitude is not None and (not math.isfinite(amplitude) or amplitude == 0):
         fail("--amplitude must be a non-zero number", EXIT_USAGE)
     cfg = StepTestConfig(axis=axis.value, amplitude=amplitude, baseline_s=baseline,
                          duration_s=duration, restore=restore)
     writer = None
-    with vehicle_connection(connect) as conn:
-        if tlog is not None:
-            from groundstation.link.tlog import TlogWriter
-
-            try:
-                writer = TlogWriter(tlog)
-            except OSError as exc:
-                fail(f"cannot write {tlog}: {exc.strerror or exc}")
-            conn.add_frame_hook(writer.hook)
-        if dashboard and _live_dashboard(conn) is None:
-            typer.echo("vtvl: note: groundstation.dashboard has no live logger yet; use "
-                       "--tlog and `vtvl replay`", err=True)
-        bar = None if as_json else typer.progressbar(length=1000, label=f"{axis.value} step",
-                                                     file=sys.stderr)
-
-        def progress(frac: float) -> None:
-            if bar is not None:
-                bar.update(int(frac * 1000) - bar.pos)
+    if tlog is not None:
+        from groundstation.link.tlog import TlogWriter
 
         try:
-            if bar is not None:
-                with bar:
-                    result = run_step_test(conn, cfg, progress=progress)
-            else:
-                result = run_step_test(conn, cfg)
-        except StepTestBadInput as exc:
-            fail(f"tune step: {exc}", EXIT_USAGE)
-        except StepTestRefused as exc:
-            fail(f"tune step refused: {exc}", EXIT_REFUSED)
-        except StepTestAborted as exc:
-            fail(f"tune step aborted: {exc}", EXIT_REFUSED)
-        except StepTestTimeout as exc:
-            fail(f"tune step: {exc}", EXIT_TIMEOUT)
-        except CommandRejected as exc:
-            fail(f"tune step: the vehicle refused the step setpoint: "
-                 f"{exc.reason or exc}", EXIT_REFUSED)
-        except CommandTimeout as exc:
-            fail(f"tune step: {exc}", EXIT_TIMEOUT)
+            writer = TlogWriter(tlog)
+        except OSError as exc:
+            fail(f"cannot write {tlog}: {exc.strerror or exc}")
+    # before connecting: starting Rerun takes a while, and a connected ground station
+    # that stops polling stops heartbeating (the vehicle would fail safe)
+    dash, live = _open_dashboard(dashboard, save_rrd)
+    with vehicle_connection(connect) as conn:
+        if writer is not None:
+            conn.add_frame_hook(writer.hook)
+        if live is not None:
+            live.attach(conn)
+        ok = False
+        try:
+            result = _run_step(conn, cfg, show_progress=not as_json)
+            ok = True
         finally:
             if writer is not None:
                 writer.close()
+            if live is not None and not ok:
+                _close_dashboard(dash, live, serve=False)
+    s = result.summary()
+    if live is not None:
+        u = result.unit
+        live.log_command_result(
+            f"tune step {axis.value} {result.amplitude:g} {u}: rise "
+            f"{_fmt(s['rise_time_s'], ' s')}, overshoot {_fmt(s['overshoot_pct'], ' %')}, "
+            f"settling {_fmt(s['settling_time_s'], ' s')}, steady-state error "
+            f"{_fmt(s[f'steady_state_error_{u}'], ' ' + u)}")
     if save_csv is not None:
         try:
             result.save_csv(save_csv)
         except OSError as exc:
             fail(f"cannot write {save_csv}: {exc.strerror or exc}")
-    s = result.summary()
     if as_json:
         typer.echo(json.dumps(s, indent=2))
     else:
@@ -159,6 +202,10 @@ def step_command(
             typer.echo(f"csv: {save_csv}")
         if tlog is not None:
             typer.echo(f"tlog: {tlog}")
+        if save_rrd is not None:
+            typer.echo(f"recording: {save_rrd}")
+    if live is not None:
+        _close_dashboard(dash, live, serve=dashboard)
 
 
 def _seeds(text: str, flag: str) -> tuple[int, ...]:
@@ -197,7 +244,7 @@ def auto_command(
     axis: TuneAxis = typer.Option(..., "--axis", "-a", help="pitch, yaw, roll or alt."),
     output: Path = typer.Option(..., "--output", "-o", help="Parameter file to write "
                                 "(TOML; `vtvl params load` and `vtvl sim --params` read it)."),
-    iterations: int = typer.Option(60, "--iterations", "-n", min=1, help="Cost evaluations "
+    iterations: int = typer.Option(40, "--iterations", "-n", min=1, help="Cost evaluations "
                                    "(each flies every --seeds once; ~0.3-0.6 s a flight)."),
     seeds: str = typer.Option("0,1", "--seeds", help="Seeds to optimise on, e.g. 0,1,2."),
     validation_seeds: str = typer.Option("100,101,102", "--validation-seeds",

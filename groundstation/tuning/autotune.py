@@ -174,7 +174,7 @@ def _aggregate(runs: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     return out
 
 
-def autotune(axis: str, *, iterations: int = 60, seeds: Sequence[int] = DEFAULT_SEEDS,
+def autotune(axis: str, *, iterations: int = 40, seeds: Sequence[int] = DEFAULT_SEEDS,
              validation_seeds: Sequence[int] = DEFAULT_VALIDATION_SEEDS,
              base: Mapping[str, float] | None = None, amplitude: float | None = None,
              spreads: bool = True,

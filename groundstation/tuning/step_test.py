@@ -51,6 +51,7 @@ MAX_ANGLE_DEG = 20.0        # largest angle step / resulting setpoint (below FS_
 ALT_RANGE_M = (0.3, 1.8)    # the altitude setpoint stays in the ToF's reliable range
 MIN_FLYING_ALT_M = 0.15     # below this the vehicle is on (or at) the ground
 MSG_ID_COMMAND_ACK = 77
+STALE_DRAIN_POLLS = 500
 
 
 class StepTestError(RuntimeError):
@@ -239,6 +240,9 @@ def run_step_test(conn: Any, config: StepTestConfig, *, sysid: int = 1,
         raise StepTestBadInput(f"unknown axis {axis!r}; one of {', '.join(AXES)}")
     if not (config.duration_s > 0 and config.baseline_s > 0):
         raise StepTestBadInput("baseline and duration must be positive")
+    for _ in range(STALE_DRAIN_POLLS):   # judge the vehicle by what it sends now, not
+        if not conn.poll(0.0):            # by telemetry queued before we were listening
+            break
     rec = _Recorder(conn, axis, sysid)
     cmd = CommandClient(conn, target_system=sysid)
     try:

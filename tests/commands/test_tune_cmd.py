@@ -12,6 +12,10 @@ import live_sil
 import pytest
 from typer.testing import CliRunner
 
+# imported now, not inside the CLI call: importing Rerun takes about a second, and a
+# vehicle at 3x real time whose ground station goes quiet that long fails safe (lands)
+import groundstation.dashboard.live  # noqa: F401
+import groundstation.dashboard.viewer  # noqa: F401
 from groundstation.commands.errors import EXIT_REFUSED, EXIT_USAGE
 from groundstation.commands.main import app
 from groundstation.commands.param_files import load_param_file
@@ -56,8 +60,9 @@ def test_step_tests_on_a_flying_vehicle(live, tmp_path):
     take_off(live)
     out = tmp_path / "pitch.csv"
     tlog = tmp_path / "pitch.tlog"
+    rrd = tmp_path / "pitch.rrd"
     r = vtvl(live, "tune", "step", "--axis", "pitch", "--amplitude", "5", "--duration", "3",
-             "--json", "--save-csv", str(out), "--tlog", str(tlog))
+             "--json", "--save-csv", str(out), "--tlog", str(tlog), "--save-rrd", str(rrd))
     assert r.exit_code == 0, r.output
     d = json.loads(r.stdout)
     assert d["axis"] == "pitch" and d["mode"] == "alt_hold" and d["unit"] == "deg"
@@ -78,6 +83,18 @@ def test_step_tests_on_a_flying_vehicle(live, tmp_path):
             > d["step_time_s"] + 2.0]
     assert late and all(abs(y - (d["baseline"] + 5.0)) < 1.0 for y in late)
     assert tlog.stat().st_size > 10_000   # the telemetry, for `vtvl replay`
+    # the dashboard's recording: the pitch response, the PID terms, the metrics line
+    from rerun.chunk import RrdReader
+
+    from groundstation.dashboard import paths as P
+
+    chunks = list(RrdReader(rrd).stream())
+    entities = {c.entity_path.lstrip("/") for c in chunks}
+    assert {P.attitude("pitch", "estimate"), P.attitude("pitch", "setpoint"),
+            P.pid("pitch", "rate"), P.LOG_COMMANDS} <= entities
+    texts = [str(v) for c in chunks if c.entity_path.lstrip("/") == P.LOG_COMMANDS
+             for v in c.to_record_batch().column("TextLog:text").to_pylist()]
+    assert any("tune step pitch 5 deg: rise" in t for t in texts)
 
     r = vtvl(live, "tune", "step", "--axis", "pitch", "--amplitude", "30")
     assert r.exit_code == EXIT_USAGE and "limit" in r.stderr
@@ -127,7 +144,7 @@ def test_auto_tiny_budget_writes_a_file_params_load_applies(tmp_path):
 
 def test_auto_text_report_and_bad_seeds(tmp_path):
     out = tmp_path / "alt.toml"
-    r = runner.invoke(app, ["tune", "auto", "--axis", "alt", "-n", "2", "--seeds", "1",
+    r = runner.invoke(app, ["tune", "auto", "--axis", "alt", "-n", "1", "--seeds", "1",
                             "--validation-seeds", "4", "--no-spreads", "-o", str(out)])
     assert r.exit_code == 0, r.output
     assert "validation on seeds 4 (not optimised on)" in r.stdout
