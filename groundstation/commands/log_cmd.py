@@ -1,20 +1,28 @@
-"""``vtvl log ...``: flight logs (``.tlog``). ``info`` here; list/download/delete of the
-vehicle's on-board logs join this group later."""
+"""``vtvl log ...``: flight logs (``.tlog``): ``info`` on a file; ``list``, ``download``
+and ``delete`` of the vehicle's on-board logs over MAVLink (FTP, LOG_* fallback); ``merge``
+of an on-board log with the ground station's tlog (README "On-board logs")."""
 
 from __future__ import annotations
 
 import json
 from datetime import UTC, datetime
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import typer
 
-from groundstation.commands.errors import fail
+from groundstation.commands.errors import EXIT_REFUSED, EXIT_TIMEOUT, EXIT_USAGE, fail
 
 log_app = typer.Typer(no_args_is_help=True, help="Flight logs (.tlog).")
 
 GAP_S = 1.0
+
+
+def _vehicle_link():
+    from groundstation.commands import vehicle_link
+
+    return vehicle_link
 
 
 def _utc(time_us: int) -> str:
@@ -109,3 +117,222 @@ def info_command(
     for text in info["warnings"]:
         typer.echo(f"vtvl: warning: {text}", err=True)
     typer.echo(json.dumps(info, indent=2) if as_json else render(info))
+
+
+# --- on-board logs (issue 9) ------------------------------------------------------------------
+def _protocol_option():
+    return typer.Option("auto", "--protocol", help="auto (FTP when the vehicle answers it), "
+                        "ftp, or log (the LOG_* messages other ground stations use).")
+
+
+def _downloader(conn, protocol: str, timeout: float):
+    from groundstation.link.log_download import LogDownloader
+
+    if protocol not in ("auto", "ftp", "log"):
+        fail("--protocol must be auto, ftp or log")
+    return LogDownloader(conn, protocol=protocol, timeout_s=timeout)
+
+
+def _human(n: int) -> str:
+    for unit in ("B", "KiB", "MiB", "GiB"):
+        if n < 1024 or unit == "GiB":
+            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
+        n /= 1024
+    return str(n)
+
+
+def _progress_bar(total_label: str):
+    """A rich progress bar on stderr (None when stderr is not a terminal)."""
+    import sys
+
+    if not sys.stderr.isatty():
+        return None
+    from rich.console import Console
+    from rich.progress import BarColumn, DownloadColumn, Progress, TextColumn, TransferSpeedColumn
+
+    return Progress(TextColumn(total_label), BarColumn(), DownloadColumn(),
+                    TransferSpeedColumn(), console=Console(stderr=True), transient=True)
+
+
+@log_app.command("list")
+def list_command(
+    connect: str = _vehicle_link().connect_option(),
+    protocol: str = _protocol_option(),
+    timeout: float = _vehicle_link().timeout_option(1.0),
+    as_json: bool = typer.Option(False, "--json", help="Print machine-readable JSON."),
+) -> None:
+    """The logs on the vehicle's card: id, name, size.
+
+    Example: vtvl log list --connect udpout:127.0.0.1:14560
+    """
+    from groundstation.commands.vehicle_link import vehicle_connection
+    from groundstation.link.log_download import LogDownloadError
+
+    with vehicle_connection(connect) as conn:
+        dl = _downloader(conn, protocol, timeout)
+        try:
+            logs = dl.list()
+        except LogDownloadError as exc:
+            fail(str(exc), EXIT_TIMEOUT)
+        used = dl.protocol
+    if as_json:
+        typer.echo(json.dumps({"protocol": used, "logs": [
+            {"id": e.id, "name": e.name, "size": e.size, "time_utc": e.time_utc or None}
+            for e in logs]}, indent=2))
+        return
+    if not logs:
+        typer.echo(f"no logs on the vehicle ({used})")
+        return
+    typer.echo(f"{'ID':>5s}  {'NAME':12s} {'SIZE':>12s}  ({used})")
+    for e in logs:
+        typer.echo(f"{e.id:5d}  {e.name:12s} {e.size:12d}  {_human(e.size)}")
+
+
+@log_app.command("download")
+def download_command(
+    which: str = typer.Argument(..., metavar="ID|NAME", help="Log id (7) or name "
+                                "(00007.tlog), as `vtvl log list` shows."),
+    output: Path | None = typer.Option(None, "--output", "-o", help="Where to write it "
+                                       "(default: the log's name in the current "
+                                       "directory)."),
+    connect: str = _vehicle_link().connect_option(),
+    protocol: str = _protocol_option(),
+    timeout: float = _vehicle_link().timeout_option(1.0),
+    no_resume: bool = typer.Option(False, "--no-resume", help="Start again even when "
+                                   "OUT.part holds an interrupted download."),
+    as_json: bool = typer.Option(False, "--json", help="Print machine-readable JSON."),
+) -> None:
+    """Fetch one on-board log, resuming an interrupted download (OUT.part).
+
+    The file appears only when complete: its size equals the vehicle's and, over FTP,
+    its CRC-32 equals the vehicle's CalcFileCRC32.
+
+    Example: vtvl log download 3 -o flight3.tlog --connect udpout:127.0.0.1:14560
+    """
+    from groundstation.commands.vehicle_link import vehicle_connection
+    from groundstation.link.log_download import LogDownloadError, parse_which
+
+    try:
+        _id, name = parse_which(which)
+    except LogDownloadError as exc:
+        fail(str(exc))
+    out = output or Path(name)
+    if out.is_dir():
+        out = out / name
+    if not out.parent.is_dir():
+        fail(f"cannot write {out}: no such directory {out.parent}")
+    with vehicle_connection(connect) as conn:
+        dl = _downloader(conn, protocol, timeout)
+        bar = _progress_bar(name)
+        task = None
+
+        def progress(done: int, total: int) -> None:
+            nonlocal task
+            if bar is not None:
+                if task is None:
+                    task = bar.add_task(name, total=total)
+                bar.update(task, completed=done, total=total)
+
+        try:
+            if bar is not None:
+                bar.start()
+            res = dl.download(which, out, progress=progress, resume=not no_resume)
+        except LogDownloadError as exc:
+            code = EXIT_USAGE if str(exc).startswith("no log ") else EXIT_TIMEOUT
+            fail(str(exc), code)
+        finally:
+            if bar is not None:
+                bar.stop()
+    info = {"id": res.log.id, "name": res.log.name, "path": str(res.path),
+            "protocol": res.protocol, "size": res.size, "resumed_from": res.resumed_from,
+            "transferred": res.transferred, "seconds": round(res.seconds, 3),
+            "rate_bytes_s": round(res.rate_bytes_s), "retries": res.retries,
+            "crc32": None if res.crc32 is None else f"0x{res.crc32:08x}",
+            "verified": "size+crc32" if res.crc32 is not None else "size"}
+    if as_json:
+        typer.echo(json.dumps(info, indent=2))
+        return
+    resumed = f", resumed at byte {res.resumed_from}" if res.resumed_from else ""
+    typer.echo(f"{res.log.name} -> {res.path}: {res.size} bytes ({res.protocol}, "
+               f"{_human(int(res.rate_bytes_s))}/s{resumed}), verified {info['verified']}")
+
+
+@log_app.command("delete")
+def delete_command(
+    which: str | None = typer.Argument(None, metavar="ID|NAME", help="Log to delete."),
+    all_logs: bool = typer.Option(False, "--all", help="Delete every log (LOG_ERASE "
+                                  "without FTP)."),
+    connect: str = _vehicle_link().connect_option(),
+    protocol: str = _protocol_option(),
+    timeout: float = _vehicle_link().timeout_option(1.0),
+) -> None:
+    """Delete one on-board log, or every log with --all.
+
+    The log being written is refused, and so is anything while the vehicle is armed.
+
+    Example: vtvl log delete 3 --connect udpout:127.0.0.1:14560
+    """
+    from groundstation.commands.vehicle_link import vehicle_connection
+    from groundstation.link.log_download import FtpNak, LogDownloadError, parse_which
+
+    if (which is None) == (not all_logs):
+        fail("give one log id or name, or --all")
+    if which is not None:
+        try:
+            parse_which(which)
+        except LogDownloadError as exc:
+            fail(str(exc))
+    with vehicle_connection(connect) as conn:
+        dl = _downloader(conn, protocol, timeout)
+        try:
+            if all_logs:
+                n = dl.erase_all()
+                typer.echo(f"deleted {n} log(s)")
+            else:
+                log = dl.delete(which)
+                typer.echo(f"deleted {log.name}")
+        except FtpNak as exc:
+            fail(f"{exc} (the log being written, or the vehicle is armed?)", EXIT_REFUSED)
+        except LogDownloadError as exc:
+            code = EXIT_USAGE if str(exc).startswith(("no log ", "the vehicle has no FTP")) \
+                else EXIT_TIMEOUT
+            fail(str(exc), code)
+
+
+@log_app.command("merge")
+def merge_command(
+    onboard: str = typer.Argument(..., metavar="ONBOARD.tlog", help="Downloaded on-board "
+                                  "log (vehicle time)."),
+    ground: str = typer.Argument(..., metavar="GROUND.tlog", help="The ground station's "
+                                 "tlog of the same flight."),
+    output: Path = typer.Option(..., "--output", "-o", help="The merged log to write."),
+    as_json: bool = typer.Option(False, "--json", help="Print machine-readable JSON."),
+) -> None:
+    """Combine an on-board log with the ground tlog on one clock (ground time).
+
+    On-board data wins; the ground station's commands, heartbeats and link statistics
+    are kept, so one replay shows everything.
+
+    Example: vtvl log merge 00003.tlog runs/flight.tlog -o merged.tlog
+    """
+    from groundstation.link.tlog import TlogError
+    from groundstation.link.tlog_merge import MergeError, merge
+
+    for f in (onboard, ground):
+        if not Path(f).is_file():
+            fail(f"cannot read {f}: {'is a directory' if Path(f).is_dir() else 'no such file'}")
+    try:
+        rep = merge(onboard, ground, output)
+    except (TlogError, MergeError) as exc:
+        fail(str(exc))
+    for w in rep.warnings:
+        typer.echo(f"vtvl: warning: {w}", err=True)
+    if as_json:
+        typer.echo(json.dumps(rep.as_dict(), indent=2))
+        return
+    c = rep.clock
+    typer.echo(f"{output}: {rep.out_records} records ({rep.kept_onboard} on-board, "
+               f"{rep.kept_ground} ground; {rep.dropped_ground_duplicates} ground copies of "
+               f"on-board data dropped)")
+    typer.echo(f"clock: {c.method}, offset {c.offset_us / 1e6:.6f} s, drift "
+               f"{c.drift_ppm:+.1f} ppm ({c.samples} samples)")

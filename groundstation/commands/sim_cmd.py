@@ -89,6 +89,9 @@ def sim(
     link_faults: str | None = typer.Option(None, "--link-faults", help="Rehearse a bad link: "
                                            "e.g. 'loss=0.3,ber=1e-4,delay_ms=50,cut=10-15,"
                                            "baud=57600,seed=1' (times in simulated s)."),
+    sd_dir: Path | None = typer.Option(None, "--sd-dir", help="Directory standing in for "
+                                       "the vehicle's SD card: the on-board log goes there "
+                                       "(README 'On-board logs')."),
 ) -> None:
     """Fly one scenario with the ground station connected over a real loopback link.
 
@@ -120,14 +123,23 @@ def sim(
         tlog.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         fail(f"cannot create {tlog.parent}: {exc.strerror}")
+    if sd_dir is not None:
+        try:
+            sd_dir.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            fail(f"--sd-dir {sd_dir}: {exc.strerror or exc}")
     result = run(sc, RunOptions(seed=seed, speed=speed, tlog_path=tlog, params=params,
-                                link_faults=spec))
+                                link_faults=spec, sd_dir=sd_dir))
     metrics = dict(result.metrics)
     if result.link_faults is not None:
         metrics["link_faults"] = result.link_faults
     print_metrics(metrics, as_json)
     if not as_json:
         typer.echo(f"tlog: {tlog}")
+        if result.vehicle.onboard_log is not None:
+            lg = result.vehicle.onboard_log.logger
+            typer.echo(f"on-board log: {', '.join(lg.files) or 'none'} in {sd_dir}/logs "
+                       f"({lg.records_written} records, {lg.dropped} dropped)")
 
 
 @sim_app.command("monte-carlo")

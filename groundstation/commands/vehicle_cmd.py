@@ -23,6 +23,12 @@ def sil(
                                   "is accepted over usb only."),
     storage: Path | None = typer.Option(None, "--storage", help="Directory standing in for "
                                         "the vehicle's EEPROM (signing key and timestamp)."),
+    sd_dir: Path | None = typer.Option(None, "--sd-dir", help="Directory standing in for "
+                                       "the vehicle's SD card (on-board logs; created "
+                                       "if missing)."),
+    sd_size_mb: float | None = typer.Option(None, "--sd-size-mb", min=0.001,
+                                            help="The stand-in card's size [MB] "
+                                                 "(default: unbounded)."),
 ) -> None:
     """Run the SIL vehicle on the pad, paced at real time, until Ctrl-C.
 
@@ -42,10 +48,16 @@ def sil(
         fail("--speed must be positive")
     if link_kind not in ("usb", "radio"):
         fail("--link-kind must be usb or radio")
+    if sd_dir is not None:
+        try:
+            sd_dir.mkdir(parents=True, exist_ok=True)   # the card is inserted
+        except OSError as exc:
+            fail(f"--sd-dir {sd_dir}: {exc.strerror or exc}")
     try:
         served = ServedVehicle(listen, options=ServeOptions(
             speed=speed, seed=seed, duration_s=duration, link_kind=link_kind,
-            storage_dir=storage))
+            storage_dir=storage, sd_dir=sd_dir,
+            sd_capacity_bytes=None if sd_size_mb is None else int(sd_size_mb * 1e6)))
     except LinkError as exc:
         fail(str(exc))
     typer.echo(f"SIL vehicle (sysid 1) on {listen}; Ctrl-C to stop", err=True)

@@ -61,6 +61,10 @@ class OnboardLogger:
         self.dropped_card = 0   # fast loop and writer: card not ready / write failed
         self.recording = False  # fast-loop view: records go to the queue
         self.keep_prearm = False
+        #: lockstep simulations only (``vtvl sim``): a full queue waits for the writer
+        #: instead of dropping, since simulated time does not pass meanwhile. A real-time
+        #: vehicle (SIL served, firmware) never waits: it drops and counts.
+        self.wait_when_full = False
         self.state: CardState = card.probe()
         self.current: str | None = None   # name of the open file (writer's view)
         self.current_number = 0
@@ -97,10 +101,19 @@ class OnboardLogger:
             return
         n = len(frame) + RECORD_OVERHEAD
         if self._in_bytes - self._out_bytes + n > self.queue_bytes:
-            self.dropped_queue += 1
-            return
+            if not (self.wait_when_full and self._wait_room(n)):
+                self.dropped_queue += 1
+                return
         self._in_bytes += n
         self._queue.append((time_us, frame))
+
+    def _wait_room(self, n: int, timeout_s: float = 2.0) -> bool:
+        deadline = time.monotonic() + timeout_s
+        while self._in_bytes - self._out_bytes + n > self.queue_bytes:
+            if time.monotonic() > deadline or not self._thread.is_alive():
+                return False
+            time.sleep(0.0005)
+        return True
 
     def start_file(self) -> None:
         """Open a new file (the writer does it); the pre-arm ring starts it."""

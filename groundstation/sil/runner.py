@@ -45,6 +45,8 @@ class RunOptions:
     #: faults on the ground link (``vtvl sim --link-faults``): the ground station's traffic
     #: really goes through a :class:`LinkFaultProxy`, pumped in lockstep on the sim clock
     link_faults: LinkFaultSpec | None = None
+    #: issue 9: directory standing in for the vehicle's SD card (on-board log), or None
+    sd_dir: Path | None = None
     extra: dict[str, Any] = field(default_factory=dict)
 
 
@@ -84,7 +86,15 @@ def run(scenario: Scenario, options: RunOptions | None = None,
             opt.on_gcs(gcs)
         if opt.tlog_path is not None:
             recorder = GroundRecorder(gcs, opt.tlog_path)
-    vehicle = SilVehicle(scenario, seed=opt.seed, params=opt.params, conn=vconn, plant=plant)
+    sd_card = None
+    if opt.sd_dir is not None:  # issue 9: the on-board log
+        from groundstation.onboard_log.card import SdCard
+
+        sd_card = SdCard(opt.sd_dir)
+    vehicle = SilVehicle(scenario, seed=opt.seed, params=opt.params, conn=vconn, plant=plant,
+                         sd_card=sd_card)
+    if vehicle.onboard_log is not None:  # lockstep: a full log queue waits, never drops
+        vehicle.onboard_log.logger.wait_when_full = True
     end_us = int(round((scenario.release_s + scenario.duration_s) * 1e6))
     wall0 = time.perf_counter()
     try:
@@ -115,6 +125,8 @@ def run(scenario: Scenario, options: RunOptions | None = None,
         gcs_stats = gcs.stats.snapshot() if gcs is not None else None
         fault_counts = proxy.snapshot() if proxy is not None else None
     finally:
+        if vehicle.onboard_log is not None:
+            vehicle.onboard_log.close()   # issue 9: write what is queued, close the file
         if recorder is not None:
             recorder.close()
         for c in (gcs, vconn, proxy):

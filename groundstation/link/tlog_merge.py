@@ -1,0 +1,193 @@
+"""Merge a downloaded on-board log with the ground station's tlog of the same flight.
+
+The on-board log is stamped with vehicle time (µs since boot), the ground tlog with the
+ground station's Unix time. The two are aligned on the vehicle timestamps both carry:
+every message the ground station received from the vehicle with a ``time_usec`` (or
+``time_boot_ms``) field gives a sample ``offset = ground stamp - vehicle time``, which is
+the clock offset plus that message's link latency. Per 10 s of vehicle time the
+smallest offset (the least-delayed message) is kept, and a line through those minima
+(offset and drift) maps vehicle time onto ground time. Without such messages the
+vehicle's TIMESYNC replies (``tc1`` = vehicle time [ns]) give the samples instead.
+
+The merged log is in ground time (Unix µs), sorted, and holds:
+
+* every on-board record (on-board data wins);
+* every ground record from another system (the ground station's own commands,
+  heartbeats, parameter sets; radios' RADIO_STATUS and other link statistics);
+* the ground station's copies of vehicle messages only where the on-board log has no
+  such message: outside the on-board log's time span, or of a type it does not carry
+  (TIMESYNC replies, FTP, LOG_DATA ...);
+* an on-board record of a received command is dropped when the ground log holds the
+  identical frame (the ground copy, at the time it was sent, stays).
+"""
+
+from __future__ import annotations
+
+import os
+import struct
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from groundstation import dialect
+from groundstation.link.errors import LinkError
+from groundstation.link.framing import STX_V1, STX_V2, frame_msgid
+from groundstation.link.tlog import TlogReader
+
+BIN_US = 10_000_000
+SPAN_MARGIN_US = 200_000
+_TS = struct.Struct(">Q")
+
+
+class MergeError(LinkError):
+    """The logs cannot be merged (unreadable, or no common timestamps)."""
+
+
+def frame_source(frame: bytes) -> tuple[int, int]:
+    if frame[0] == STX_V2:
+        return frame[5], frame[6]
+    if frame[0] == STX_V1:
+        return frame[3], frame[4]
+    return (-1, -1)
+
+
+@dataclass
+class ClockFit:
+    method: str               # "vehicle timestamps" or "timesync"
+    offset_us: float          # ground - vehicle at vehicle time 0
+    drift_ppm: float
+    samples: int
+    bins: int
+
+    def to_ground(self, t_vehicle_us: np.ndarray | int) -> Any:
+        return np.asarray(t_vehicle_us, dtype=np.float64) * (1 + self.drift_ppm * 1e-6) \
+            + self.offset_us
+
+
+@dataclass
+class MergeReport:
+    onboard_records: int
+    ground_records: int
+    out_records: int
+    kept_onboard: int
+    kept_ground: int
+    dropped_ground_duplicates: int
+    dropped_onboard_commands: int
+    vehicle_system: int
+    clock: ClockFit
+    messages: dict[str, int] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
+
+    def as_dict(self) -> dict[str, Any]:
+        d = dict(self.__dict__)
+        d["clock"] = dict(self.clock.__dict__)
+        return d
+
+
+def _vehicle_time_us(msg: Any) -> int | None:
+    t = getattr(msg, "time_usec", None)
+    if t:
+        return int(t)
+    t = getattr(msg, "time_boot_ms", None)
+    if t:
+        return int(t) * 1000
+    return None
+
+
+def fit_clock(samples: list[tuple[int, int]], method: str) -> ClockFit:
+    """Lower envelope of (vehicle time, ground - vehicle) per bin, then a line."""
+    a = np.array(samples, dtype=np.float64)
+    tv, off = a[:, 0], a[:, 1]
+    bins = (tv // BIN_US).astype(np.int64)
+    mins_t, mins_o = [], []
+    for b in np.unique(bins):
+        sel = bins == b
+        k = int(np.argmin(off[sel]))
+        mins_t.append(tv[sel][k])
+        mins_o.append(off[sel][k])
+    if len(mins_t) >= 3:
+        slope, icpt = np.polyfit(mins_t, mins_o, 1)
+    else:
+        slope, icpt = 0.0, float(min(mins_o))
+    return ClockFit(method, float(icpt), float(slope * 1e6), len(samples), len(mins_t))
+
+
+def merge(onboard: str | os.PathLike[str], ground: str | os.PathLike[str],
+          out: str | os.PathLike[str]) -> MergeReport:
+    """Write the merged log to ``out``; see the module docstring. Raises MergeError
+    (or TlogError for an unreadable input)."""
+    ob = TlogReader(onboard, warn=False)
+    gr = TlogReader(ground, warn=False)
+    ob_recs = [(r.time_us, r.frame, r.msg) for r in ob]
+    gr_recs = [(r.time_us, r.frame, r.msg) for r in gr]
+    warnings = [f"{Path(onboard).name}: {w}" for w in ob.warnings] + \
+               [f"{Path(ground).name}: {w}" for w in gr.warnings]
+    if not ob_recs:
+        raise MergeError(f"{onboard} holds no record")
+    # the vehicle: the source of the on-board log's heartbeats (else its most common one)
+    hb = Counter(frame_source(f) for _t, f, m in ob_recs if m is not None
+                 and m.get_msgId() == 0)
+    vehicle = (hb or Counter(frame_source(f) for _t, f, _m in ob_recs)).most_common(1)[0][0]
+    vsys = vehicle[0]
+    samples: list[tuple[int, int]] = []
+    sync: list[tuple[int, int]] = []
+    for t, f, m in gr_recs:
+        if m is None or frame_source(f)[0] != vsys:
+            continue
+        if m.get_msgId() == 111:          # TIMESYNC reply: tc1 = vehicle time [ns]
+            if m.tc1 > 0 and m.ts1 > 0:
+                sync.append((m.tc1 // 1000, t - m.tc1 // 1000))
+            continue
+        tv = _vehicle_time_us(m)
+        if tv is not None:
+            samples.append((tv, t - tv))
+    if samples:
+        clock = fit_clock(samples, "vehicle timestamps")
+    elif sync:
+        clock = fit_clock(sync, "timesync")
+    else:
+        raise MergeError(f"{ground} has no vehicle timestamps and no TIMESYNC from system "
+                         f"{vsys}: cannot align the clocks")
+    ob_t = np.array([t for t, _f, _m in ob_recs], dtype=np.float64)
+    ob_ground = np.rint(clock.to_ground(ob_t)).astype(np.int64)
+    v_first, v_last = float(ob_t.min()), float(ob_t.max()) + SPAN_MARGIN_US
+    ob_ids = {m.get_msgId() for _t, f, m in ob_recs if m is not None
+              and frame_source(f)[0] == vsys}
+    ground_other = {f for _t, f, _m in gr_recs if frame_source(f)[0] != vsys}
+    rate = 1 + clock.drift_ppm * 1e-6
+
+    merged: list[tuple[int, int, int, bytes]] = []   # (time, 0 on-board/1 ground, i, frame)
+    dropped_g = dropped_cmd = 0
+    for i, (t, f, m) in enumerate(gr_recs):
+        if frame_source(f)[0] == vsys and m is not None and m.get_msgId() in ob_ids:
+            tv = (t - clock.offset_us) / rate
+            if v_first <= tv <= v_last:
+                dropped_g += 1
+                continue
+        merged.append((t, 1, i, f))
+    kept_g = len(merged)
+    for i, ((_t, f, _m), tg) in enumerate(zip(ob_recs, ob_ground.tolist(), strict=True)):
+        if frame_source(f)[0] != vsys and f in ground_other:
+            dropped_cmd += 1
+            continue
+        merged.append((tg, 0, i, f))
+    merged.sort(key=lambda r: (r[0], r[1], r[2]))
+    out = Path(out)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        with open(out, "wb") as fh:
+            fh.write(b"".join(_TS.pack(max(0, t)) + f for t, _s, _i, f in merged))
+    except OSError as exc:
+        raise MergeError(f"cannot write {out}: {exc.strerror or exc}") from None
+    known = {i: c.msgname for i, c in dialect.load().mavlink_map.items()}
+    names: Counter[str] = Counter(known.get(frame_msgid(f), str(frame_msgid(f)))
+                                  for _t, _s, _i, f in merged)
+    return MergeReport(len(ob_recs), len(gr_recs), len(merged), len(merged) - kept_g, kept_g,
+                       dropped_g, dropped_cmd, vsys, clock, dict(sorted(names.items())),
+                       warnings)
+
+
+__all__ = ["merge", "MergeReport", "MergeError", "ClockFit", "fit_clock"]
