@@ -74,7 +74,8 @@ def vehicle(port: int, seconds: float, ready) -> None:
             send(mav.vtvl_tof_encode(us, 0.6, 1))
         if tick % 100 == 7:
             send(mav.vtvl_setpoint_encode(0, 0, 5, q, 0, 0, 0, 0.5, 0, 0, 0))
-            send(mav.attitude_quaternion_encode((us // 1000) & 0xFFFFFFFF, 0, 0.7071, 0.7071, 0, 0, 0, 0))
+            send(mav.attitude_quaternion_encode((us // 1000) & 0xFFFFFFFF, 0, 0.7071, 0.7071, 0,
+                                                 0, 0, 0))
             send(mav.local_position_ned_encode((us // 1000) & 0xFFFFFFFF, 0, 0, -0.5, 0, 0, 0))
             send(mav.servo_output_raw_encode(us & 0xFFFFFFFF, 0, 1600, 1510, 1500, 1300, 1300,
                                              0, 0, 0))

@@ -76,7 +76,8 @@ class DemoProfile:
 
     def rates_rad_s(self, t: float) -> tuple[float, float, float]:
         s = self.phase(t)
-        return (0.05 * math.pi * math.cos(math.pi * s), 0.04 * math.pi * math.cos(0.4 * math.pi * s),
+        return (0.05 * math.pi * math.cos(math.pi * s),
+                0.04 * math.pi * math.cos(0.4 * math.pi * s),
                 0.03 * math.pi * math.cos(0.1 * math.pi * s))
 
     def tvc_cmd_rad(self, t: float) -> tuple[float, float]:
@@ -88,7 +89,8 @@ class DemoProfile:
         if m == FlightMode.DISARMED:
             return (0.0, 0.0, 0.0)
         base = 0.1 if m == FlightMode.ARMED_IDLE else 0.62 + 0.05 * math.sin(self.phase(t))
-        return (base, 0.3 + 0.1 * math.sin(2 * self.phase(t)), 0.3 + 0.1 * math.sin(2 * self.phase(t)))
+        fan = 0.3 + 0.1 * math.sin(2 * self.phase(t))
+        return (base, fan, fan)
 
     def pwm_us(self, t: float) -> tuple[int, int, int, int, int]:
         """main, TVC pitch, TVC yaw, roll left, roll right."""
@@ -102,7 +104,7 @@ class DemoProfile:
         return self.alt_m(t) + 0.10
 
     def battery_v(self, t: float) -> float:
-        return 33.2 - 0.1 * self.phase(t)
+        return 33.2 - 3.0 * min(1.0, self.phase(t) / max(self.duration_s, 1.0))
 
     def pid_terms(self, t: float, axis: int, loop: int) -> tuple[float, ...]:
         """(setpoint, measurement, error, p, i, d, ff, output) of one record."""
@@ -232,7 +234,8 @@ def write_demo_tlog(path: str | os.PathLike[str], duration_s: float = 10.0, *,
                 else:
                     m = prof.mode(t)
                     armed = m not in (0, 6)
-                    send(mav.heartbeat_encode(9, 0, 1 | (128 if armed else 0), m, 4 if armed else 3), t)
+                    send(mav.heartbeat_encode(9, 0, 1 | (128 if armed else 0), m,
+                                              4 if armed else 3), t)
             elif kind == "att":
                 r, p, y = prof.aircraft_euler_rad(t)
                 send(mav.attitude_encode(t_us // 1000, r, p, y, 0.0, 0.0, 0.0), t)

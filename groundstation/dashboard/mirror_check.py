@@ -14,8 +14,8 @@ Limits, said in the dashboard's ``log/mirror`` and in the summary:
   accepted COMMAND_ACK when the log has one, else by the first VTVL_STATE showing it,
   and a setpoint by its VTVL_SETPOINT, whose ``q`` is the attitude setpoint *in use*
   (it follows a commanded change at the next slow loop), so the mirror may take a
-  change a few steps late and its integrators then differ for a while; comparisons within :data:`SETTLE_S` of such a change are plotted
-  but do not raise alarms.
+  change a few steps late and its integrators then differ for a while; comparisons
+  within :data:`SETTLE_S` of such a change are plotted but do not raise alarms.
 * In the decimated mirror mode (HIGHRES_IMU slower than the fast loop), the mirror
   integrates fewer samples than the vehicle and the comparison is approximate: it is
   plotted, no alarms are raised, and the summary says so.
@@ -194,7 +194,8 @@ def add_mirror_tasks(r: _Replay, progress: Callable[[float], None] | None = None
     cmp_act = by_time(act)
     att_err = np.full(len(state) if state is not None else 0, np.nan)
     pwm_err = np.full(len(act) if act is not None else 0, np.nan)
-    logged_q = geo.normalize_quat(state.fields["q"].astype(np.float64)) if state is not None else None
+    logged_q = (geo.normalize_quat(state.fields["q"].astype(np.float64))
+                if state is not None else None)
     logged_pwm = (np.stack([act.fields[k] for k in ("main_pwm", "tvc_pitch_pwm", "tvc_yaw_pwm",
                                                      "roll_left_pwm", "roll_right_pwm")],
                            axis=1).astype(np.float64) if act is not None else None)

@@ -137,7 +137,8 @@ class _Replay:
         self._pick_vehicle()
         self._build_clock()
         # tasks: (name, vehicle times of the rows, fn(rec, mask))
-        self.tasks: list[tuple[str, np.ndarray, Callable[[rr.RecordingStream, np.ndarray], int]]] = []
+        self.tasks: list[tuple[str, np.ndarray,
+                               Callable[[rr.RecordingStream, np.ndarray], int]]] = []
         self.servo_channels: list[int] | None = None
         self.notes: list[tuple[str, str]] = []
 
@@ -205,8 +206,8 @@ class _Replay:
         return self.vehicle_rows(mc) if vehicle_only else mc
 
     # -- tasks ------------------------------------------------------------------------------
-    def add(self, name: str, t: ch.Times, fn: Callable[[rr.RecordingStream, ch.Times, np.ndarray], None]
-            ) -> None:
+    def add(self, name: str, t: ch.Times,
+            fn: Callable[[rr.RecordingStream, ch.Times, np.ndarray], None]) -> None:
         def run(rec: rr.RecordingStream, mask: np.ndarray) -> int:
             if not mask.any():
                 return 0

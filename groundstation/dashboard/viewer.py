@@ -127,11 +127,13 @@ def start_viewer(*, web: bool, grpc_port: int | None = None, web_port: int | Non
     on ``web_port`` and its gRPC proxy on ``grpc_port``, or a native viewer whose proxy
     is on ``grpc_port``. A port of None takes the default if free, else a free one."""
     if grpc_port is None:
-        grpc_port = DEFAULT_GRPC_PORT if not _port_busy(host, DEFAULT_GRPC_PORT) else free_port(host)
+        busy = _port_busy(host, DEFAULT_GRPC_PORT)
+        grpc_port = free_port(host) if busy else DEFAULT_GRPC_PORT
     cmd = [rerun_cli_path(), "--bind", host, "--port", str(grpc_port)]
     if web:
         if web_port is None:
-            web_port = DEFAULT_WEB_PORT if not _port_busy(host, DEFAULT_WEB_PORT) else free_port(host)
+            busy = _port_busy(host, DEFAULT_WEB_PORT)
+            web_port = free_port(host) if busy else DEFAULT_WEB_PORT
         cmd += ["--serve-web", "--web-viewer-port", str(web_port),
                 "--server-memory-limit", SERVER_MEMORY_LIMIT]
     else:

@@ -54,7 +54,8 @@ def wire_dtype(msg_cls: Any) -> np.dtype:
             fields.append((name, _STRUCT_TO_NUMPY[code]))
     dt = np.dtype(fields)
     if dt.itemsize != msg_cls.unpacker.size:
-        raise ValueError(f"{msg_cls.msgname}: dtype {dt.itemsize} B != wire {msg_cls.unpacker.size} B")
+        raise ValueError(f"{msg_cls.msgname}: dtype {dt.itemsize} B != wire "
+                         f"{msg_cls.unpacker.size} B")
     return dt
 
 

@@ -43,7 +43,7 @@ class Entity:
             if ":" in name:
                 col = self.cols.setdefault(name, [None] * (len(self.t) - n))
                 col += batch.column(name).to_pylist()
-        for name, col in self.cols.items():
+        for col in self.cols.values():
             if len(col) < len(self.t):
                 col += [None] * (len(self.t) - len(col))
 

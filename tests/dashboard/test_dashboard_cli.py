@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import json
 
+from dashkit import read_rrd, write_mirror_tlog
 from typer.testing import CliRunner
 
-from dashkit import read_rrd, write_mirror_tlog
 from groundstation.commands.main import app
 from groundstation.dashboard import paths as P
 from groundstation.dashboard.demo_log import write_demo_tlog

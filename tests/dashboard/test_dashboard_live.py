@@ -9,8 +9,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 import rerun as rr
-
 from dashkit import read_rrd
+
 from groundstation.dashboard import geometry as geo
 from groundstation.dashboard import paths as P
 from groundstation.dashboard.demo_log import write_demo_tlog

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import rerun as rr
-
 from dashkit import read_rrd, write_mirror_tlog
+
 from groundstation.dashboard import paths as P
 from groundstation.dashboard.replay import replay_tlog
 

@@ -11,8 +11,8 @@ import math
 import numpy as np
 import pytest
 import rerun as rr
-
 from dashkit import read_rrd
+
 from groundstation.dashboard import paths as P
 from groundstation.dashboard.demo_log import BOOT_S, DemoProfile, write_demo_tlog
 from groundstation.dashboard.replay import replay_tlog
