@@ -109,6 +109,31 @@ def test_step_tests_on_a_flying_vehicle(live, tmp_path):
         assert label in r.stdout
     assert live.fs.state.setpoint.alt_m == pytest.approx(1.0, abs=1e-6)
 
+    # a failsafe during the test (battery low -> LAND) aborts it, exit 3, with the reason
+    assert vtvl(live, "params", "set", "FS_BATT_TIME", "1.0").exit_code == 0
+    assert vtvl(live, "params", "set", "FS_BATT_LOW", "40").exit_code == 0
+    r = vtvl(live, "tune", "step", "--axis", "alt", "--amplitude", "0.2", "--duration", "3")
+    assert r.exit_code == EXIT_REFUSED, r.output
+    assert "tune step aborted: the vehicle left POS_HOLD for LAND" in r.stderr, r.stderr
+    assert "battery low" in r.stderr      # the vehicle's own STATUSTEXT
+    assert live.fs.state.mode == FlightMode.LAND
+
+
+def test_flight_cost_ranks_crashes_and_unsettled_flights_last():
+    from groundstation.tuning.autotune import CRASH_PENALTY, flight_cost, step_scenario
+
+    sc = step_scenario("pitch", 5.0)
+    good = {"rise_time_s": 0.3, "settling_time_s": 0.6, "overshoot_pct": 4.0,
+            "steady_state_error": 0.001, "crashed": False}
+    slow = {**good, "settling_time_s": 2.5}
+    unsettled = {**good, "settling_time_s": None}
+    crashed = {**good, "crashed": True}
+    costs = [flight_cost(m, sc) for m in (good, slow, unsettled, crashed)]
+    assert costs == sorted(costs) and len(set(costs)) == 4
+    assert costs[-1] >= CRASH_PENALTY
+    with pytest.raises(ValueError):
+        step_scenario("pitch", 0.0)
+
 
 def test_auto_tiny_budget_writes_a_file_params_load_applies(tmp_path):
     out = tmp_path / "roll.toml"
