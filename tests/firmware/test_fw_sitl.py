@@ -1,8 +1,9 @@
 """vtvl_sitl as a real process over real UDP (and a pty), checked with the project's link.
 
-Until the GNC core is ported the SITL's flight software is the disarmed stand-in: every
-HIL_ACTUATOR_CONTROLS must carry the safe outputs (all controls 0.0 = EDFs 1000 us, TVC
-1500 us) and arming must be refused. These tests hold it to exactly that.
+The SITL flies the GNC core (the gnc_mirror port). Disarmed, every HIL_ACTUATOR_CONTROLS
+carries the mirror's safe outputs (EDFs 1000 us = 0.0, TVC servos at gimbal neutral, which
+the exact inverse linkage puts 0.33 deg of crank off servo centre), and arming without a
+converged AHRS, battery or link is refused with the pre-arm reasons.
 """
 
 from __future__ import annotations
@@ -15,6 +16,8 @@ import time
 import pytest
 
 from groundstation.gnc_mirror import params
+from groundstation.gnc_mirror.mixer import Mixer
+from groundstation.gnc_mirror.params import ParamTable
 from groundstation.link.connection import Connection
 
 
@@ -43,6 +46,14 @@ def _collect(conn, seconds, want=lambda m: True):
     while time.monotonic() < end:
         out += [m for m in conn.poll(0.02) if want(m)]
     return out
+
+
+def _safe_controls():
+    return list(Mixer(ParamTable()).safe().pwm.to_hil_controls())
+
+
+def _is_safe(controls):
+    return list(controls[:5]) == pytest.approx(_safe_controls(), abs=1e-6)
 
 
 def _hil_sensor(mod, t_us):
@@ -97,7 +108,7 @@ def test_param_set_refusal_echoes_old_value(sitl_udp):
         assert any(d.name in m.text for m in msgs if m.get_type() == "STATUSTEXT")
 
 
-def test_arming_refused_until_gnc_is_ported(sitl_udp):
+def test_arming_refused_by_prearm_checks(sitl_udp):
     _, conn = sitl_udp
     mod = conn.module
     conn.wait_for(lambda m: m.get_type() == "HEARTBEAT" and m.get_srcSystem() == 1, 5)
@@ -105,8 +116,9 @@ def test_arming_refused_until_gnc_is_ported(sitl_udp):
                                                1, 0, 0, 0, 0, 0, 0))
     msgs = _collect(conn, 0.5, lambda m: m.get_type() in ("COMMAND_ACK", "STATUSTEXT"))
     acks = [m for m in msgs if m.get_type() == "COMMAND_ACK"]
-    assert len(acks) == 1 and acks[0].result == mod.MAV_RESULT_DENIED
-    assert any("GNC core not ported" in m.text for m in msgs if m.get_type() == "STATUSTEXT")
+    assert len(acks) == 1 and acks[0].result == mod.MAV_RESULT_TEMPORARILY_REJECTED
+    texts = [m.text for m in msgs if m.get_type() == "STATUSTEXT"]
+    assert any(t.startswith("arming refused: ") for t in texts), texts
 
 
 def test_hil_lockstep_one_answer_per_sensor_sample(sitl_udp):
@@ -121,7 +133,7 @@ def test_hil_lockstep_one_answer_per_sensor_sample(sitl_udp):
         answers.append(a)
     assert [a.time_usec for a in answers] == stamps
     for a in answers:
-        assert list(a.controls[:5]) == [0.0] * 5   # disarmed safe outputs, no GNC yet
+        assert _is_safe(a.controls)   # disarmed: the mirror's safe outputs
         assert a.mode & mod.MAV_MODE_FLAG_HIL_ENABLED
         assert not a.mode & mod.MAV_MODE_FLAG_SAFETY_ARMED
     # A burst of samples is answered once each, in order, with nothing extra.
@@ -145,7 +157,7 @@ def test_serial_pty_hil(firmware_build, tmp_path):
         for t in (10_000, 12_000, 14_000):
             conn.send(_hil_sensor(mod, t))
             a = conn.wait_for(lambda m: m.get_type() == "HIL_ACTUATOR_CONTROLS", 2)
-            assert a.time_usec == t and list(a.controls[:5]) == [0.0] * 5
+            assert a.time_usec == t and _is_safe(a.controls)
     finally:
         proc.terminate()
         proc.wait(timeout=10)

@@ -80,6 +80,11 @@ void Comms::poll(uint64_t now_us) {
     }
     stream_params();
     send_due_telemetry();
+    {
+        uint8_t severity = 0;
+        char text[StatusTextQueue::kTextLen + 1];
+        while (fsw_.pop_status(severity, text, sizeof(text))) statustext(severity, text);
+    }
     flush_statustext();
     last_poll_us_ = now_us_;
 }

@@ -130,6 +130,8 @@ class Comms {
     uint64_t signing_saved_at_us_ = 0;
     uint64_t signing_clock_us_ = 0;    // vehicle time the timestamp was last advanced to
     FrameTap* tap_ = nullptr;
+    uint64_t last_tof_sent_us_ = UINT64_MAX;   // VTVL_TOF / GPS_RAW_INT: fresh samples only
+    uint64_t last_gnss_sent_us_ = UINT64_MAX;
 
     static Comms* by_channel_[MAVLINK_COMM_NUM_BUFFERS];
     static mavlink_signing_streams_t signing_streams_;  // shared by all links, as required

@@ -27,6 +27,9 @@ constexpr StreamDefault kStreams[] = {
     {MAVLINK_MSG_ID_SERVO_OUTPUT_RAW, 200000},     // 5 Hz
     {MAVLINK_MSG_ID_SYS_STATUS, 1000000},          // 1 Hz
     {MAVLINK_MSG_ID_BATTERY_STATUS, 1000000},      // 1 Hz
+    {MAVLINK_MSG_ID_VTVL_CONTROLLER, 200000},      // 5 Hz x 9 loop records
+    {MAVLINK_MSG_ID_VTVL_TOF, 100000},             // at most 10 Hz, only fresh samples
+    {MAVLINK_MSG_ID_GPS_RAW_INT, 200000},          // at most 5 Hz, only fresh fixes
     {MAVLINK_MSG_ID_VTVL_POWER, MessageIntervals::kDisabled},  // mirror stream, on request
     {MAVLINK_MSG_ID_HIGHRES_IMU, MessageIntervals::kDisabled}, // mirror stream, on request
 };
@@ -154,6 +157,34 @@ void Comms::send_stream(uint32_t msgid, const TelemetrySnapshot& s) {
             if (!s.has_power) return;
             mavlink_msg_vtvl_power_pack_chan(sys, comp, ch, &msg, s.power.time_us,
                                              s.power.voltage_v, s.power.current_a);
+            break;
+        case MAVLINK_MSG_ID_VTVL_CONTROLLER:
+            // One record per loop of the cascade (angle x3, rate x3, altitude, east, north).
+            for (uint8_t k = 0; k < s.controller_count; ++k) {
+                const ControllerRecord& c = s.controllers[k];
+                mavlink_msg_vtvl_controller_pack_chan(sys, comp, ch, &msg, s.time_usec, c.axis,
+                                                      c.loop, c.setpoint, c.measurement, c.error,
+                                                      c.p, c.i, c.d, c.ff, c.output,
+                                                      c.saturated ? 1 : 0);
+                send(msg);
+            }
+            return;
+        case MAVLINK_MSG_ID_VTVL_TOF:
+            // The sample the flight software consumed, once (the SIL's event stream).
+            if (!s.has_tof || s.tof.time_us == last_tof_sent_us_) return;
+            last_tof_sent_us_ = s.tof.time_us;
+            mavlink_msg_vtvl_tof_pack_chan(sys, comp, ch, &msg, s.tof.time_us, s.tof.range_m,
+                                           s.tof.valid ? 1 : 0);
+            break;
+        case MAVLINK_MSG_ID_GPS_RAW_INT:
+            if (!s.has_gnss || s.gnss.time_us == last_gnss_sent_us_) return;
+            last_gnss_sent_us_ = s.gnss.time_us;
+            mavlink_msg_gps_raw_int_pack_chan(
+                sys, comp, ch, &msg, s.gnss.time_us,
+                s.gnss.fix ? GPS_FIX_TYPE_3D_FIX : GPS_FIX_TYPE_NO_FIX,
+                static_cast<int32_t>(std::lround(s.gnss.lat_deg * 1e7)),
+                static_cast<int32_t>(std::lround(s.gnss.lon_deg * 1e7)), 0, UINT16_MAX,
+                UINT16_MAX, UINT16_MAX, UINT16_MAX, UINT8_MAX, 0, 0, 0, 0, 0, 0);
             break;
         case MAVLINK_MSG_ID_HIGHRES_IMU:
             if (s.has_imu) send_highres_imu(s.imu);

@@ -116,6 +116,9 @@ class FlightSoftware {
     // events (status texts), oldest first
     bool pop_event(StatusText& out);
     size_t event_count() const { return ev_count_; }
+    void drop_newest_event() {
+        if (ev_count_ > 0) --ev_count_;
+    }
 
     const ParamStore& params() const { return params_; }
     ParamStore& params_mut() { return params_; }

@@ -1,6 +1,7 @@
 // The boundary between the MAVLink link (Comms) and the flight software. The GNC core
-// (ported from groundstation/gnc_mirror/) implements it; until then
-// DisarmedFlightSoftware does, and the host unit tests use a small test double.
+// (GncFlightSoftware, the port of groundstation/gnc_mirror/) implements it for the SITL
+// and the sketch; DisarmedFlightSoftware (safe outputs, arming refused) remains for the
+// PIL image, and the host unit tests use a small test double.
 #pragma once
 
 #include <cstddef>
@@ -39,6 +40,15 @@ struct Setpoint {
     float throttle = 0.0f;       // 0..1
 };
 
+// One VTVL_CONTROLLER record (field names as the message; gnc_mirror PidInfo).
+struct ControllerRecord {
+    uint8_t axis = 0;            // VTVL_AXIS
+    uint8_t loop = 0;            // VTVL_LOOP
+    float setpoint = 0.0f, measurement = 0.0f, error = 0.0f, p = 0.0f, i = 0.0f, d = 0.0f,
+          ff = 0.0f, output = 0.0f;
+    bool saturated = false;
+};
+
 struct ParamValue {
     char name[kParamNameLen + 1] = {0};
     float value = 0.0f;          // integers C-cast encoded (3 is sent as 3.0f)
@@ -70,6 +80,15 @@ struct TelemetrySnapshot {
     PowerSample power;
     bool has_imu = false;
     ImuSample imu;               // last raw sample in body axes (mirror stream)
+    // the loops' terms (VTVL_CONTROLLER): 3 angle, 3 rate, altitude, east, north
+    static constexpr uint8_t kControllers = 9;
+    uint8_t controller_count = 0;
+    ControllerRecord controllers[kControllers];
+    // last ToF / GNSS samples the flight software consumed (VTVL_TOF, GPS_RAW_INT)
+    bool has_tof = false;
+    TofSample tof;
+    bool has_gnss = false;
+    GnssSample gnss;
 };
 
 class FlightSoftwareApi {
@@ -102,6 +121,15 @@ class FlightSoftwareApi {
     virtual void on_gcs_heartbeat(uint64_t now_us) = 0;  // link-loss failsafe input
 
     virtual void telemetry(TelemetrySnapshot& out) const = 0;
+
+    // Status texts the flight software raised on its own (mode changes, failsafes,
+    // calibration results), oldest first; Comms sends each as STATUSTEXT.
+    virtual bool pop_status(uint8_t& severity, char* text, size_t len) {
+        (void)severity;
+        (void)text;
+        (void)len;
+        return false;
+    }
 
  protected:
     ~FlightSoftwareApi() = default;

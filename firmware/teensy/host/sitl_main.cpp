@@ -9,10 +9,11 @@
 // Lockstep HIL: each HIL_SENSOR is answered by exactly one HIL_ACTUATOR_CONTROLS stamped
 // with its time_usec (Comms::handle_hil_sensor).
 //
-// NOTE: until the GNC core is ported from groundstation/gnc_mirror/, the flight
-// software here is DisarmedFlightSoftware: every HIL_ACTUATOR_CONTROLS carries the
-// disarmed safe outputs (main and roll EDFs 1000 us -> 0.0, TVC servos 1500 us -> 0.0),
-// and arming is refused with a STATUSTEXT. This process does not fly the vehicle.
+// The flight software is the GNC core (core/gnc_flight_software.h, the port of
+// groundstation/gnc_mirror) on the HIL clock: each HIL_SENSOR is one fast-loop step at
+// its time_usec; a missing one is stepped without a sample when the next simulator
+// message (VTVL_TOF, HIL_GPS, VTVL_POWER) is stamped two periods later, so the IMU-stale
+// failsafe fires in simulation time and wall-clock jitter never adds a step.
 #include <poll.h>
 #include <signal.h>
 #include <sys/socket.h>
@@ -25,7 +26,7 @@
 #include <cstring>
 
 #include "comms.h"
-#include "disarmed_flight_software.h"
+#include "gnc_flight_software.h"
 #include "file_storage.h"
 #include "serial_io.h"
 #include "sitl_clock.h"
@@ -134,7 +135,7 @@ int main(int argc, char** argv) {
         fd = serial_io.fd();
         std::printf("vtvl_sitl: serial %s\n", serial);
     }
-    std::printf("vtvl_sitl: flight software = disarmed stand-in (GNC core not ported), "
+    std::printf("vtvl_sitl: flight software = GNC core (gnc_mirror port, HIL clock), "
                 "%u parameters, table %.16s\n",
                 static_cast<unsigned>(vtvl::params::kCount), vtvl::params::kTableSha256);
     std::fflush(stdout);
@@ -144,7 +145,8 @@ int main(int argc, char** argv) {
     signal(SIGPIPE, SIG_IGN);
 
     static vtvl::FileStorage storage(storage_path);
-    static vtvl::DisarmedFlightSoftware fsw;
+    static vtvl::GncFlightSoftware fsw;
+    fsw.set_hil_clock(true);
     static vtvl::Comms comms(*io, fsw, storage, cfg);
     vtvl::SitlClock clock;
     comms.begin(clock.now_us());

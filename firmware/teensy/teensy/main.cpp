@@ -3,13 +3,14 @@
 // software step (AHRS, setpoints, control, mix, failsafes: inside the core) -> write
 // outputs; MAVLink, GNSS, ToF and RC are serviced between steps.
 //
-// NOTE: until the GNC core is ported from groundstation/gnc_mirror/, the flight software
-// is DisarmedFlightSoftware: outputs stay at their safe values (EDFs 1000 us, TVC
-// 1500 us) and arming is refused with a STATUSTEXT.
+// The flight software is the GNC core (core/gnc_flight_software.h, the port of
+// groundstation/gnc_mirror). Once a HIL_SENSOR arrives (`vtvl hil` on the desk) the board
+// flies the simulator's sensors: its own IMU is no longer stepped and the HIL clock
+// rules, as in vtvl_sitl.
 #include <Arduino.h>
 
 #include "comms.h"
-#include "disarmed_flight_software.h"
+#include "gnc_flight_software.h"
 #include "eeprom_storage.h"
 #include "mpu9250.h"
 #include "nmea.h"
@@ -26,7 +27,7 @@ constexpr uint32_t kFastLoopUs = 2000;  // 500 Hz (VEHICLE.md); the IMU samples 
 
 UsbSerialIO usb_io;
 EepromStorage storage;
-vtvl::DisarmedFlightSoftware fsw;
+vtvl::GncFlightSoftware fsw;
 vtvl::Comms comms(usb_io, fsw, storage);
 TeensySpi imu_spi(vtvl_pins::kImuCs);
 vtvl::Mpu9250 imu(imu_spi);
@@ -83,7 +84,9 @@ void loop() {
     const uint64_t now = now_us();
     vtvl::ActuatorPwm out;
     bool have_out = false;
-    if (now - last_fast_us >= kFastLoopUs) {
+    const bool hil = comms.stats().hil_sensor_rx > 0;  // the simulator drives the steps
+    fsw.set_hil_clock(hil);
+    if (!hil && now - last_fast_us >= kFastLoopUs) {
         last_fast_us += kFastLoopUs;
         if (now - last_fast_us > 10 * kFastLoopUs) last_fast_us = now;  // no catch-up burst
         vtvl::ImuSample s;

@@ -187,7 +187,7 @@ TEST(comms_message_interval) {
     r.gcs.command(r.io, MAV_CMD_SET_MESSAGE_INTERVAL, MAVLINK_MSG_ID_VTVL_ACTUATORS, 0);
     r.step();
     CHECK(count(MAVLINK_MSG_ID_VTVL_ACTUATORS, 1000) == 20);  // 0 = back to the default
-    r.gcs.command(r.io, MAV_CMD_SET_MESSAGE_INTERVAL, MAVLINK_MSG_ID_GPS_RAW_INT, 100000);
+    r.gcs.command(r.io, MAV_CMD_SET_MESSAGE_INTERVAL, MAVLINK_MSG_ID_VFR_HUD, 100000);
     CHECK(r.ack_result(r.step(), MAV_CMD_SET_MESSAGE_INTERVAL) == MAV_RESULT_UNSUPPORTED);
     r.gcs.command(r.io, MAV_CMD_GET_MESSAGE_INTERVAL, MAVLINK_MSG_ID_SYS_STATUS);
     auto msgs = r.step();
