@@ -13,8 +13,8 @@ boot), not Unix time: the vehicle has no trustworthy wall clock. ``vtvl log merg
 maps it onto the ground station's clock.
 
 While no file is open in per-arming mode the most recent records are kept in a small
-pre-arm ring (:data:`PREARM_RECORDS`) that starts the next file, so a log begins just
-before the arm command and holds it with its COMMAND_ACK.
+pre-arm ring (:data:`PREARM_RECORDS`, at most half the queue) that starts the next file,
+so a log begins just before the arm command and holds it with its COMMAND_ACK.
 """
 
 from __future__ import annotations
@@ -120,11 +120,19 @@ class OnboardLogger:
         if self.recording:
             return
         self._queue.append(_OPEN)
-        pre = list(self._prearm)
+        # the newest pre-arm records, at most half the queue (the rest stays for the loop)
+        pre: list[tuple[int, bytes]] = []
+        budget = self.queue_bytes // 2 - self.queued_bytes
+        while self._prearm:
+            rec = self._prearm.pop()
+            n = len(rec[1]) + RECORD_OVERHEAD
+            if n > budget:
+                break
+            budget -= n
+            self._in_bytes += n
+            pre.append(rec)
         self._prearm.clear()
-        for rec in pre:
-            self._in_bytes += len(rec[1]) + RECORD_OVERHEAD
-        self._queue.extend(pre)
+        self._queue.extend(reversed(pre))
         self.recording = True
 
     def stop_file(self) -> None:
