@@ -151,16 +151,17 @@ int main(int argc, char** argv) {
     vtvl::SitlClock clock;
     comms.begin(clock.now_us());
 
-    uint32_t hil_seen = 0;
+    // The vehicle clock follows the flight software's step time (HIL_SENSOR stamps, and
+    // the sample-less steps of an IMU dropout), so heartbeat ages are simulation time.
+    int64_t step_seen = INT64_MIN;
     while (!g_stop) {
         pollfd pfd{fd, POLLIN, 0};
         ::poll(&pfd, 1, 1);  // wake at once on input: lockstep latency is the simulator's RTF
         comms.poll(clock.now_us());
-        if (comms.stats().hil_sensor_rx != hil_seen) {
-            hil_seen = comms.stats().hil_sensor_rx;
-            vtvl::TelemetrySnapshot snap;
-            fsw.telemetry(snap);
-            clock.on_hil_time(snap.imu.time_us);
+        const int64_t t = fsw.core().state.time_us;
+        if (comms.stats().hil_sensor_rx > 0 && t != step_seen) {
+            step_seen = t;
+            clock.on_hil_time(static_cast<uint64_t>(t));
         }
         fsw.service(clock.now_us());
     }
