@@ -1,5 +1,9 @@
 #include "board.h"
 
+#ifndef PIL_IDLE_SPIN
+#define PIL_IDLE_SPIN 0
+#endif
+
 namespace pil {
 namespace board {
 
@@ -49,11 +53,26 @@ void Uart0::begin() {
     reg(kNvicIser0) = 1u << 0;  // IRQ 0: UART0 RX
 }
 
-bool Uart0::rx_ready() const { return (reg(kState) & 0x2) != 0; }
+void Uart0::on_rx_irq() {
+    reg(kIntStatus) = 0x2;  // clear RX interrupt
+    while ((reg(kState) & 0x2) != 0) {
+        const uint8_t b = static_cast<uint8_t>(reg(kData));
+        const uint32_t h = head_;
+        if (h - tail_ >= kRing) {
+            ++overruns_;  // the core fell 2 KB behind: drop (MAVLink CRC catches it)
+            continue;
+        }
+        ring_[h & (kRing - 1)] = b;
+        head_ = h + 1;
+    }
+}
 
 size_t Uart0::read(uint8_t* buf, size_t max_len) {
     size_t n = 0;
-    while (n < max_len && (reg(kState) & 0x2) != 0) buf[n++] = static_cast<uint8_t>(reg(kData));
+    uint32_t t = tail_;
+    const uint32_t h = head_;
+    while (n < max_len && t != h) buf[n++] = ring_[t++ & (kRing - 1)];
+    tail_ = t;
     return n;
 }
 
@@ -72,6 +91,11 @@ void Uart0::write_text(const char* s) {
 }
 
 void wait_for_event() {
+    // ~50 us of virtual time at one instruction per ns; the ring is RAM, not a register,
+    // so spinning here does not contend for QEMU's I/O lock.
+    for (uint32_t i = PIL_IDLE_SPIN; i != 0; --i) {
+        if (uart0.rx_ready()) return;
+    }
     __asm volatile("cpsid i" ::: "memory");
     // Checked with interrupts masked: a byte arriving after this test pends the RX
     // interrupt, and WFI returns at once on a pending interrupt even with PRIMASK set.
@@ -94,5 +118,4 @@ void wait_for_event() {
 
 extern "C" void SysTick_Handler() { pil::board::g_tick_irqs = pil::board::g_tick_irqs + 1; }
 
-// UART0 RX: only wakes the main loop from WFI; the bytes are read there, polled.
-extern "C" void Uart0Rx_Handler() { pil::board::reg(pil::board::Uart0::kBase + 0x0C) = 0x2; }
+extern "C" void Uart0Rx_Handler() { pil::board::uart0.on_rx_irq(); }

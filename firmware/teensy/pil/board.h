@@ -42,9 +42,22 @@ class Uart0 final : public vtvl::ByteIO {
     size_t read(uint8_t* buf, size_t max_len) override;
     void write(const uint8_t* buf, size_t len) override;
     void write_text(const char* s);
-    bool rx_ready() const;
+    bool rx_ready() const { return head_ != tail_; }
+    // UART0 RX interrupt: moves the byte into the ring (called from the vector only).
+    void on_rx_irq();
+    uint32_t rx_overruns() const { return overruns_; }
+    static constexpr uint32_t kRing = 2048;  // power of two
 
  private:
+    // Interrupt-driven receive: the byte leaves the one-byte RX register as soon as it
+    // lands, so QEMU fetches the next one while the core is still busy (the register
+    // is the only FIFO the CMSDK UART has). Single producer (ISR), single consumer.
+    uint8_t ring_[kRing] = {};
+    volatile uint32_t head_ = 0;   // written by the ISR
+    volatile uint32_t tail_ = 0;   // written by read()
+    uint32_t overruns_ = 0;
+
+ public:
     static constexpr uintptr_t kData = kBase + 0x00;
     static constexpr uintptr_t kState = kBase + 0x04;    // bit0 TX full, bit1 RX full
     static constexpr uintptr_t kCtrl = kBase + 0x08;     // bit0 TX en, bit1 RX en, bit3 RX int
@@ -54,7 +67,9 @@ class Uart0 final : public vtvl::ByteIO {
 
 extern Uart0 uart0;
 
-// Sleep until an interrupt (UART0 byte or the 1 kHz SysTick) unless one is pending.
+// Idle: spin (no bus access) for a short while after the last received byte, so the
+// next byte of a frame is taken without a sleep/wake round trip in QEMU, then sleep
+// until an interrupt (UART0 byte or the 1 kHz SysTick).
 // Under -icount the default sleep=on lets virtual time run at real speed while asleep,
 // so an idle vehicle's heartbeat is 1 Hz of wall time, while the instructions of a
 // busy loop are still counted one by one.

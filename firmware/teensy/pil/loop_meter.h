@@ -64,6 +64,9 @@ class MeteredFlightSoftware final : public vtvl::FlightSoftwareApi {
     void on_power(const vtvl::PowerSample& s) override { inner_.on_power(s); }
     void on_gcs_heartbeat(uint64_t now_us) override { inner_.on_gcs_heartbeat(now_us); }
     void telemetry(vtvl::TelemetrySnapshot& out) const override { inner_.telemetry(out); }
+    bool pop_status(uint8_t& severity, char* text, size_t len) override {
+        return inner_.pop_status(severity, text, len);
+    }
 
     const InsnStat& fast() const { return fast_; }
     uint64_t last_imu_us() const { return last_imu_us_; }

@@ -15,15 +15,31 @@
 // Counts are exact guest instructions only under `qemu-system-arm -icount shift=0`
 // (1 instruction = 1 ns of virtual time, SysTick at 25 MHz = 40 per count, +-40 each).
 //
-// NOTE: until the GNC port is plugged into core/, the flight software is
-// DisarmedFlightSoftware (safe outputs, arming refused), as in the SITL.
+// The flight software is the GNC core (core/gnc_flight_software.h, the port of
+// groundstation/gnc_mirror) on the HIL clock, exactly as vtvl_sitl runs it; a tree
+// without it builds with DisarmedFlightSoftware (safe outputs, arming refused).
 #include <cstring>
 
 #include "board.h"
 #include "comms.h"
-#include "disarmed_flight_software.h"
 #include "loop_meter.h"
 #include "pil_clock.h"
+
+#if __has_include("gnc_flight_software.h")
+#include "gnc_flight_software.h"
+#define PIL_FLIGHT_SOFTWARE "GNC core"
+namespace {
+using FlightSoftware = vtvl::GncFlightSoftware;
+void configure(FlightSoftware& f) { f.set_hil_clock(true); }
+}  // namespace
+#else
+#include "disarmed_flight_software.h"
+#define PIL_FLIGHT_SOFTWARE "disarmed stand-in"
+namespace {
+using FlightSoftware = vtvl::DisarmedFlightSoftware;
+void configure(FlightSoftware&) {}
+}  // namespace
+#endif
 
 namespace {
 
@@ -31,7 +47,7 @@ constexpr uint32_t kReportEvery = 250;  // HIL steps (0.5 s of simulation at 500
 constexpr uint32_t kCalLoops = 50000;   // x2 instructions (subs + bne)
 
 pil::board::RamStorage storage;
-vtvl::DisarmedFlightSoftware gnc;
+FlightSoftware gnc;
 pil::MeteredFlightSoftware fsw(gnc);
 vtvl::Comms comms(pil::board::uart0, fsw, storage);
 pil::PilClock clock;
@@ -80,8 +96,9 @@ int main() {
     pil::board::clock_begin();
     pil::board::uart0.begin();
     cal_insn = calibrate();
+    configure(gnc);
     comms.begin(clock.now_us());
-    comms.statustext(MAV_SEVERITY_INFO, "PIL: mps2-an500 Cortex-M7, core on QEMU");
+    comms.statustext(MAV_SEVERITY_INFO, "PIL: mps2-an500 Cortex-M7, " PIL_FLIGHT_SOFTWARE);
 
     uint32_t hil_seen = 0;
     uint32_t last_report = 0;
