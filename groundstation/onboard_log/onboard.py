@@ -11,8 +11,9 @@
   PARAM_VALUE and the log status itself; plus every command the vehicle receives, as the
   raw frame (COMMAND_LONG, COMMAND_INT, PARAM_SET, VTVL_SETPOINT, SET_MODE, LOG_ERASE).
   FTP and LOG_DATA traffic is never logged (a download would log itself).
-* **status**: STATUSTEXT on every card-state change, file open/close and, at most once
-  a second, new drops; NAMED_VALUE_INT ``LOG_STATE`` (:class:`~.card.CardState`),
+* **status**: STATUSTEXT on every card-state change (repeated every 5 s while the card
+  is not ready), file open/close and, at most once a second, new drops;
+  NAMED_VALUE_INT ``LOG_STATE`` (:class:`~.card.CardState`),
   ``LOG_DROP`` (records dropped since boot) and ``LOG_NUM`` (the open file's number,
   0 none) at 1 Hz; SYS_STATUS's MAV_SYS_STATUS_LOGGING bit: present always, enabled
   when LOG_MODE != 0, healthy when the card is ready.
@@ -47,6 +48,7 @@ LOG_INTERVALS_US: dict[str, int] = {
 COMMAND_MSG_IDS = frozenset({76, 75, 23, 11, 121, 42503})  # COMMAND_LONG, COMMAND_INT,
 # PARAM_SET, SET_MODE, LOG_ERASE, VTVL_SETPOINT
 STATUS_PERIOD_US = 1_000_000
+REPEAT_NOT_READY_US = 5_000_000
 
 
 class OnboardLog:
@@ -71,6 +73,7 @@ class OnboardLog:
         self._next_status_us = 0
         self._reported_drops = 0
         self._reported_state: CardState | None = None
+        self._next_repeat_us = 0
         self.ftp = FtpServer(card, self._link_send, protocol.mav, self._remove_refusal)
         self.logs = LogServer(card, self._link_send, protocol.mav,
                               erase_guard=self._erase_refusal,
@@ -188,8 +191,12 @@ class OnboardLog:
             self._status(4, f"log: {dropped - self._reported_drops} records dropped "
                             f"({dropped} since boot)")
             self._reported_drops = dropped
-        if self._reported_state is None and lg.state != CardState.READY:
-            self._status(3, f"log: {STATE_TEXT[lg.state]}")   # the boot state, once
+        if lg.state != CardState.READY and self.mode != OFF:
+            # changes are announced by the writer; a card that stays bad is repeated
+            # (a ground station that connects later must hear it too)
+            if self._reported_state is None or now_us >= self._next_repeat_us:
+                self._status(3, f"log: {STATE_TEXT[lg.state]}")
+                self._next_repeat_us = now_us + REPEAT_NOT_READY_US
         self._reported_state = lg.state
         ms = now_us // 1000
         send = self.protocol.send

@@ -5,12 +5,11 @@ from __future__ import annotations
 from collections import Counter
 
 import pytest
+from olkit import Live
 
 from groundstation.link.log_download import LogDownloader, LogDownloadError
 from groundstation.link.tlog import TlogReader
 from groundstation.onboard_log.ftp_wire import ftp_crc32
-
-from olkit import Live
 
 
 @pytest.fixture(scope="module")
