@@ -145,9 +145,9 @@ PARAM_DEFS: tuple[ParamDef, ...] = (
     _p(83, "ARM_CHECKS", 63, 0, 63, "bitmask",
        "Pre-arm checks: 1 IMU, 2 AHRS, 4 tilt, 8 throttle, 16 battery, 32 link", "int"),
     # --- landing ---------------------------------------------------------------------------
-    _p(90, "LAND_SPEED", 0.3, 0.05, 2.0, "m/s", "Descent rate in LAND"),
+    _p(90, "LAND_SPEED", 0.25, 0.05, 2.0, "m/s", "Descent rate in LAND"),
     _p(91, "LAND_ALT_DET", 0.05, 0.0, 0.5, "m", "Touchdown: altitude below this ..."),
-    _p(92, "LAND_DET_TIME", 1.0, 0.1, 10.0, "s", "... with |climb rate| < 0.1 m/s this long"),
+    _p(92, "LAND_DET_TIME", 0.3, 0.1, 10.0, "s", "... with |climb rate| < 0.1 m/s this long"),
     # --- estimator ---------------------------------------------------------------------------
     _p(100, "AHRS_BETA", 0.08, 0.0, 2.0, "rad/s", "Madgwick gradient gain (paper 0.08)"),
     _p(101, "AHRS_TYPE", 0, 0, 1, "", "Attitude estimator: 0 Madgwick, 1 MEKF", "int", False),
@@ -245,6 +245,10 @@ feed-forward is corrected for the pack voltage (MOT_BAT_COMP, thrust ~ V^2): on 
 Position: dx''/dtilt = g; POS_P 0.1, POS_D 0.16: 1 rad/s at damping 0.8, well inside the
 attitude loop (kept: softer gains held the hover attitude no better and landed worse in
 gusts).
+Landing: LAND_SPEED 0.25 m/s (was 0.3) and LAND_DET_TIME 0.3 s (was 1.0): gusts add
+horizontal speed at contact (the touchdown metric is the 3-D speed) and every second
+spent on the legs with the motors running and the wind pushing let the TVC loop fight
+the ground until the vehicle tripped (47 of 100 campaign seeds tipped over at 1.0 s).
 """
 
 
