@@ -62,6 +62,9 @@ app.add_typer(hil_app, name="hil")
 from groundstation.commands.firmware_cmd import firmware_app  # noqa: E402
 
 app.add_typer(firmware_app, name="firmware")
+from groundstation.commands.pil_cmd import pil_app  # noqa: E402
+
+app.add_typer(pil_app, name="pil")
 
 
 def main() -> None:  # pragma: no cover - console entry
