@@ -4,8 +4,8 @@ The on-board log is stamped with vehicle time (µs since boot), the ground tlog 
 ground station's Unix time. The two are aligned on the vehicle timestamps both carry:
 every message the ground station received from the vehicle with a ``time_usec`` (or
 ``time_boot_ms``) field gives a sample ``offset = ground stamp - vehicle time``, which is
-the clock offset plus that message's link latency. Per 10 s of vehicle time the
-smallest offset (the least-delayed message) is kept, and a line through those minima
+the clock offset plus that message's link latency. Per 10 s of vehicle time (at least
+8 bins) the smallest offset (the least-delayed message) is kept, and a line through those minima
 (offset and drift) maps vehicle time onto ground time. Without such messages the
 vehicle's TIMESYNC replies (``tc1`` = vehicle time [ns]) give the samples instead.
 
@@ -101,7 +101,9 @@ def fit_clock(samples: list[tuple[int, int]], method: str) -> ClockFit:
     """Lower envelope of (vehicle time, ground - vehicle) per bin, then a line."""
     a = np.array(samples, dtype=np.float64)
     tv, off = a[:, 0], a[:, 1]
-    bins = (tv // BIN_US).astype(np.int64)
+    span = float(tv.max() - tv.min())
+    width = max(min(BIN_US, span / 8), 1.0)   # >= 8 bins: a short log still fits a line
+    bins = ((tv - tv.min()) // width).astype(np.int64)
     mins_t, mins_o = [], []
     for b in np.unique(bins):
         sel = bins == b
