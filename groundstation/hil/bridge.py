@@ -37,6 +37,7 @@ from groundstation.sim.simulator import Simulator
 FAST_PERIOD_US = 2000            # the flight software's fast loop (500 Hz)
 DEFAULT_ANSWER_TIMEOUT_S = 2.0   # wall time to wait for one HIL_ACTUATOR_CONTROLS
 MSG_ID_HIL_ACTUATOR_CONTROLS = 93
+MSG_ID_VTVL_ACTUATORS = 42501
 HIL_SENSOR_ACC_GYRO = 0x3F       # fields_updated: x/y/z acc + x/y/z gyro
 MAV_MODE_FLAG_SAFETY_ARMED = 128
 MAV_MODE_FLAG_HIL_ENABLED = 32
@@ -68,6 +69,7 @@ class LockstepStats:
     tof_sent: int = 0
     power_sent: int = 0
     imu_gaps: int = 0             # fast periods without an IMU sample (dropout fault)
+    gap_pwm_applied: int = 0      # PWM taken from VTVL_ACTUATORS during such gaps
     other_messages: int = 0       # telemetry, acks, ... delivered while waiting
     wait_s: float = 0.0           # wall time spent waiting for answers
     max_wait_s: float = 0.0
@@ -116,6 +118,8 @@ class HilBridge:
         self.last_pwm: ActuatorPwm | None = None
         #: every answer's time_usec, in order (tests check the lockstep with it)
         self.answer_times: list[int] | None = None
+        self._answer_t_us = -1
+        self._telemetry_pwm: tuple[int, ActuatorPwm] | None = None
 
     # ------------------------------------------------------------------ state
     @property
@@ -186,12 +190,28 @@ class HilBridge:
         return now
 
     def receive(self, stamp: int | None, apply: bool = True) -> ActuatorPwm | None:
-        """Wait for the answer to the HIL_SENSOR stamped ``stamp`` and apply it; with
-        ``stamp`` None only service the link."""
+        """Wait for the answer to the HIL_SENSOR stamped ``stamp`` and apply it.
+
+        With ``stamp`` None (no IMU sample this period) there is nothing to answer: the
+        flight software steps without a sample when the next stamped message shows it
+        one late (its IMU-stale failsafe), but HIL_ACTUATOR_CONTROLS only answers
+        HIL_SENSOR. So the link is serviced and the newest PWM the flight software
+        reported in VTVL_ACTUATORS since its last answer, if any, is applied: its pins
+        as telemetry tells them (later, at the telemetry rate, than an answer would).
+        """
         if stamp is None:
             self.poll_once()
+            tp = self._telemetry_pwm
+            if tp is not None and tp[0] > self._answer_t_us:
+                self._telemetry_pwm = None
+                self.last_pwm = tp[1]
+                self.stats.gap_pwm_applied += 1
+                if apply:
+                    self.sim.set_actuators(tp[1])
+                return tp[1]
             return None
         answer = self._wait_answer(stamp)
+        self._answer_t_us = stamp
         controls = tuple(answer.controls[:5])
         self.last_controls = controls
         self.last_mode = answer.mode
@@ -229,6 +249,10 @@ class HilBridge:
                             f"HIL_ACTUATOR_CONTROLS time_usec={m.time_usec} while "
                             f"{pending} was pending")
                 continue
+            if m.get_msgId() == MSG_ID_VTVL_ACTUATORS and m.get_srcSystem() == 1:
+                self._telemetry_pwm = (m.time_usec, ActuatorPwm(
+                    float(m.main_pwm), float(m.tvc_pitch_pwm), float(m.tvc_yaw_pwm),
+                    float(m.roll_left_pwm), float(m.roll_right_pwm)))
             st.other_messages += 1
             if on_message is not None:
                 on_message(m)
