@@ -77,6 +77,31 @@ class MirrorSummary:
                 f"records; {self.alarms} alarm(s)" + (f"; {self.note}" if self.note else ""))
 
 
+def follow_mode(fs, mode: int) -> None:
+    """Put the mirror's FlightSoftware ``fs`` in the vehicle's ``mode`` (learnt from
+    VTVL_STATE): through its own arm/disarm/set_mode, or, when its checks refuse (the
+    vehicle's passed there), directly, since the mirror compares the computation, not
+    the mode logic. Shared with the live comparator (:mod:`.mirror_live`)."""
+    from groundstation.gnc_mirror.enums import FlightMode
+
+    cur = int(fs.state.mode)
+    if mode == cur:
+        return
+    if mode == int(FlightMode.ARMED_IDLE) and cur == int(FlightMode.DISARMED):
+        ok, _ = fs.arm()
+    elif mode == int(FlightMode.DISARMED):
+        ok, _ = fs.disarm(force=True)
+    else:
+        ok, _ = fs.set_mode(mode)
+    if not ok or int(fs.state.mode) != mode:
+        fs._set_mode(FlightMode(mode), f"mode {FlightMode(mode).name} (from telemetry)")
+
+
+def alarm_text(what: str, value: float, unit: str, threshold: float) -> str:
+    """The text of a divergence alarm (batch and live say the same)."""
+    return f"mirror {what} divergence {value:.3g} {unit} > {threshold:g} {unit}"
+
+
 def _latest_before(times: np.ndarray, at: np.ndarray) -> np.ndarray:
     return np.searchsorted(times, at, side="right") - 1
 
@@ -175,19 +200,7 @@ def add_mirror_tasks(r: _Replay, progress: Callable[[float], None] | None = None
     change_t = np.array([c[0] for c in changes], dtype=np.int64)
 
     def apply_mode(m: int) -> None:
-        cur = int(fs.state.mode)
-        if m == cur:
-            return
-        if m == int(FlightMode.ARMED_IDLE) and cur == int(FlightMode.DISARMED):
-            ok, _ = fs.arm()
-        elif m == int(FlightMode.DISARMED):
-            ok, _ = fs.disarm(force=True)
-        else:
-            ok, _ = fs.set_mode(m)
-        if not ok or int(fs.state.mode) != m:
-            # the vehicle did it (its checks passed there): the mirror follows, since it
-            # compares the computation, not the mode logic
-            fs._set_mode(FlightMode(m), f"mode {FlightMode(m).name} (from telemetry)")
+        follow_mode(fs, m)
 
     # comparison points
     cmp_state = by_time(state)
@@ -287,7 +300,7 @@ def add_mirror_tasks(r: _Replay, progress: Callable[[float], None] | None = None
             start = over & ~np.concatenate([[False], over[:-1]])
             for i in np.flatnonzero(start).tolist():
                 alarm_t.append(float(tt.vehicle_s[i]))
-                alarm_x.append(f"mirror {what} divergence {val[i]:.3g} {unit} > {thr:g} {unit}")
+                alarm_x.append(alarm_text(what, float(val[i]), unit, thr))
     order = np.argsort(alarm_t, kind="stable")
     summary.alarms = len(alarm_t)
     summary.alarm_texts = [alarm_x[i] for i in order[:20]]
