@@ -29,8 +29,8 @@ void clock_begin() {
 
 uint64_t ticks() {
     // Read the interrupt count around the counter: if an interrupt landed in between,
-    // read again (the counter reloaded and the count moved on). Called from thread mode
-    // with interrupts enabled only.
+    // read again (the counter reloaded and the count moved on). Called from thread mode;
+    // with interrupts masked (the calibration) one reload is still caught below.
     static uint64_t last = 0;
     for (;;) {
         const uint32_t before = g_tick_irqs;

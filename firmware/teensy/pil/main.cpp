@@ -18,6 +18,7 @@
 // The flight software is the GNC core (core/gnc_flight_software.h, the port of
 // groundstation/gnc_mirror) on the HIL clock, exactly as vtvl_sitl runs it; a tree
 // without it builds with DisarmedFlightSoftware (safe outputs, arming refused).
+#include <cstdint>
 #include <cstring>
 
 #include "board.h"
@@ -54,17 +55,25 @@ pil::PilClock clock;
 pil::InsnStat pass;
 int32_t cal_insn = 0;
 
+// Interrupts masked, so no UART byte or SysTick handler lands in the count; best of 3.
 int32_t calibrate() {
-    uint32_t n = kCalLoops;
-    const uint64_t t0 = pil::board::ticks();
-    __asm volatile(
-        "1: subs %0, %0, #1\n\t"
-        "bne 1b\n\t"
-        : "+r"(n)
-        :
-        : "cc");
-    const uint64_t t1 = pil::board::ticks();
-    return static_cast<int32_t>((t1 - t0) * pil::board::kInsnPerTick);
+    int32_t best = INT32_MAX;
+    for (int k = 0; k < 3; ++k) {
+        uint32_t n = kCalLoops;
+        __asm volatile("cpsid i" ::: "memory");
+        const uint64_t t0 = pil::board::ticks();
+        __asm volatile(
+            "1: subs %0, %0, #1\n\t"
+            "bne 1b\n\t"
+            : "+r"(n)
+            :
+            : "cc");
+        const uint64_t t1 = pil::board::ticks();
+        __asm volatile("cpsie i" ::: "memory");
+        const int32_t insn = static_cast<int32_t>((t1 - t0) * pil::board::kInsnPerTick);
+        if (insn < best) best = insn;
+    }
+    return best;
 }
 
 void send_named_int(uint32_t time_boot_ms, const char* name, int32_t value) {
