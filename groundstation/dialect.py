@@ -12,14 +12,14 @@ from __future__ import annotations
 import contextlib
 import functools
 import hashlib
-import importlib.util
 import io
+import marshal
 import os
 import shutil
 import sys
 import tempfile
 from pathlib import Path
-from types import ModuleType
+from types import CodeType, ModuleType
 
 import pymavlink
 
@@ -90,15 +90,33 @@ def python_bindings_path(xml_path: Path = DIALECT_XML) -> Path:
 
 @functools.cache
 def load() -> ModuleType:
-    """Import the generated Python bindings (``MAVLink``, ``MAVLink_*_message``, enums)."""
+    """Import the generated Python bindings (``MAVLink``, ``MAVLink_*_message``, enums).
+
+    The 1.8 MB module is compiled once and its code object kept beside it (marshal,
+    keyed by the interpreter's cache tag), so every ``vtvl`` start does not recompile it
+    even where ``PYTHONDONTWRITEBYTECODE`` stops Python from caching bytecode itself.
+    """
     path = python_bindings_path()
     name = f"vtvl_mavlink_{path.parent.name}"
-    spec = importlib.util.spec_from_file_location(name, path)
-    assert spec and spec.loader
-    module = importlib.util.module_from_spec(spec)
+    module = ModuleType(name)
+    module.__file__ = str(path)
     sys.modules[name] = module
-    spec.loader.exec_module(module)
+    exec(_code_for(path), module.__dict__)  # noqa: S102 - our own generated bindings
     return module
+
+
+def _code_for(path: Path) -> CodeType:
+    cached = path.with_name(f"{path.stem}.{sys.implementation.cache_tag}.code")
+    try:
+        return marshal.loads(cached.read_bytes())
+    except (OSError, ValueError, EOFError, TypeError):
+        pass
+    code = compile(path.read_bytes(), str(path), "exec")
+    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".code")
+    with os.fdopen(fd, "wb") as f:
+        f.write(marshal.dumps(code))
+    os.replace(tmp, cached)
+    return code
 
 
 def generate_c_headers(out_dir: Path = C_GENERATED_DIR, xml_path: Path = DIALECT_XML) -> Path:

@@ -92,10 +92,23 @@ def sim(
     sd_dir: Path | None = typer.Option(None, "--sd-dir", help="Directory standing in for "
                                        "the vehicle's SD card: the on-board log goes there "
                                        "(README 'On-board logs')."),
+    save: Path | None = typer.Option(None, "--save", help="The dashboard recording (.rrd); "
+                                     "default next to the tlog."),
+    web: bool = typer.Option(False, "--web", help="Serve the web viewer on 127.0.0.1 even "
+                             "when a display exists."),
+    loop: bool = typer.Option(False, "--loop", help="Fly the scenario again and again "
+                              "(next seed each time) until Ctrl-C."),
 ) -> None:
-    """Fly one scenario with the ground station connected over a real loopback link.
+    """Fly a scenario on the SIL vehicle with the ground station connected over a real
+    loopback link, the live dashboard open, recording a .tlog and an .rrd.
+
+    With no options: takeoff-hover-land once at real time, then print where the
+    recordings are. The viewer opens when a display exists; otherwise (or with --web)
+    the web viewer is served on 127.0.0.1 and its URL printed.
 
     Examples:
+      vtvl sim
+      vtvl sim --web --scenario gust --loop
       vtvl sim --headless --scenario hover --json
       vtvl sim --headless --scenario pitch-step --seed 3 --tlog pitch.tlog
       vtvl sim --headless --scenario my_flight.toml --duration 20
@@ -108,6 +121,10 @@ def sim(
     sc = _scenario(scenario, duration)
     if speed is not None and not speed > 0:
         fail("--speed must be positive")
+    if save is not None and save.suffix.lower() != ".rrd":
+        fail(f"--save needs a .rrd file, got {save}")
+    if headless and web:
+        fail("--web shows the dashboard: drop --headless")
     params = _params(param_file, param_set)
     spec = None
     if link_faults is not None:
@@ -128,18 +145,70 @@ def sim(
             sd_dir.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             fail(f"--sd-dir {sd_dir}: {exc.strerror or exc}")
-    result = run(sc, RunOptions(seed=seed, speed=speed, tlog_path=tlog, params=params,
-                                link_faults=spec, sd_dir=sd_dir))
-    metrics = dict(result.metrics)
-    if result.link_faults is not None:
-        metrics["link_faults"] = result.link_faults
-    print_metrics(metrics, as_json)
-    if not as_json:
-        typer.echo(f"tlog: {tlog}")
+    view = None
+    if not headless:
+        save = save or tlog.with_suffix(".rrd")
+        view = _open_view(save, web)
+        if speed is None:
+            speed = 1.0  # the dashboard is for watching: real time unless asked
+    k = 0
+    try:
+        while True:
+            run_tlog = tlog if k == 0 else tlog.with_name(f"{tlog.stem}-{k}{tlog.suffix}")
+            opts = RunOptions(seed=seed + k, speed=speed, tlog_path=run_tlog, params=params,
+                              link_faults=spec, sd_dir=sd_dir)
+            if view is not None:
+                view.event(f"run {k + 1}: {sc.name}, seed {seed + k}")
+                opts.on_gcs, opts.on_poll = view.on_gcs, view.on_poll
+            result = run(sc, opts)
+            metrics = dict(result.metrics)
+            if result.link_faults is not None:
+                metrics["link_faults"] = result.link_faults
+            print_metrics(metrics, as_json)
+            if not as_json:
+                typer.echo(f"tlog: {run_tlog}")
+            k += 1
+            if not loop:
+                break
+    except KeyboardInterrupt:
+        typer.echo("interrupted: the recordings so far are kept", err=True)
+    finally:
+        if view is not None:
+            view.close()
+    if headless and save is not None:
+        _save_from_tlog(tlog, save)
+    if save is not None and not as_json:
+        typer.echo(f"recording: {save}  (open with: vtvl replay {tlog}, or rerun {save})")
         if result.vehicle.onboard_log is not None:
             lg = result.vehicle.onboard_log.logger
             typer.echo(f"on-board log: {', '.join(lg.files) or 'none'} in {sd_dir}/logs "
                        f"({lg.records_written} records, {lg.dropped} dropped)")
+
+
+def _open_view(save: Path, web: bool):
+    """The live dashboard; a viewer that cannot start is one clear error, not a trace."""
+    from groundstation.dashboard.sim_view import SimSessionView
+    from groundstation.dashboard.viewer import ViewerError
+
+    try:
+        view = SimSessionView(save, web=web)
+    except (ViewerError, OSError) as exc:
+        fail(f"cannot start the dashboard: {exc}")
+    if view.url:
+        typer.echo(f"dashboard: {view.url}  (web viewer on 127.0.0.1)", err=True)
+    return view
+
+
+def _save_from_tlog(tlog: Path, save: Path) -> None:
+    """A headless run's recording: the tlog replayed into an .rrd (batch, fast)."""
+    from groundstation.dashboard.replay import replay_tlog
+    from groundstation.dashboard.viewer import open_dashboard
+
+    dash = open_dashboard(save=save, viewer=False)
+    try:
+        replay_tlog(tlog, dash.rec)
+    finally:
+        dash.close()
 
 
 @sim_app.command("monte-carlo")

@@ -264,13 +264,14 @@ def _family(host: str) -> socket.AddressFamily:
     return socket.AF_INET6 if ":" in host else socket.AF_INET
 
 
-def _recv_datagrams(sock: socket.socket, max_bytes: int, timeout_s: float) -> tuple[bytes, object]:
-    """Drain the datagrams queued within ``timeout_s``; returns (bytes, last sender)."""
+def _recv_datagrams(sock: socket.socket, max_bytes: int,
+                    timeout_s: float) -> tuple[bytes, list[object]]:
+    """Drain the datagrams queued within ``timeout_s``; returns (bytes, their senders)."""
     if not _wait_readable(sock.fileno(), timeout_s):
-        return b"", None
+        return b"", []
     parts: list[bytes] = []
+    senders: list[object] = []
     total = 0
-    sender = None
     while total < max_bytes:
         try:
             data, sender = sock.recvfrom(65535)
@@ -279,18 +280,30 @@ def _recv_datagrams(sock: socket.socket, max_bytes: int, timeout_s: float) -> tu
         except ConnectionRefusedError:  # ICMP port unreachable from an earlier send
             continue
         parts.append(data)
+        senders.append(sender)
         total += len(data)
-    return b"".join(parts), sender
+    return b"".join(parts), senders
+
+
+#: a udpin peer that has sent nothing for this long [s, wall] stops receiving our output
+UDP_PEER_TIMEOUT_S = 10.0
 
 
 class UdpInTransport(Transport):
-    """Listen on HOST:PORT; replies go to the most recent sender (learned from packets)."""
+    """Listen on HOST:PORT; replies go to every peer heard from in the last
+    :data:`UDP_PEER_TIMEOUT_S` (learned from their packets).
+
+    Several ground stations (``vtvl stream`` and a ``vtvl arm`` beside it, or MAVProxy)
+    can then share one vehicle, as behind a MAVLink router; a stray datagram adds a
+    listener instead of redirecting the link away from the real ground station.
+    """
 
     kind = "udpin"
 
     def __init__(self, url: LinkUrl) -> None:
         super().__init__(url)
-        self.peer: object = None
+        self.peer: object = None          # the most recent sender
+        self.peers: dict[object, float] = {}   # sender -> last heard (monotonic s)
         self._sock = socket.socket(_family(url.host), socket.SOCK_DGRAM)
         try:
             self._sock.bind((url.host, url.port))
@@ -304,19 +317,29 @@ class UdpInTransport(Transport):
         self.connected = True
 
     def _read(self, max_bytes: int, timeout_s: float) -> bytes:
-        data, sender = _recv_datagrams(self._sock, max_bytes, timeout_s)
-        if sender is not None:
-            self.peer = sender
+        data, senders = _recv_datagrams(self._sock, max_bytes, timeout_s)
+        if senders:
+            now = time.monotonic()
+            for sender in senders:
+                self.peers[sender] = now
+            self.peer = senders[-1]
         return data
 
     def _write(self, data: bytes) -> bool:
         if self.peer is None:
             return False
-        try:
-            self._sock.sendto(data, self.peer)
-            return True
-        except OSError:
-            return False
+        if len(self.peers) > 1:
+            stale = time.monotonic() - UDP_PEER_TIMEOUT_S
+            for p in [p for p, t in self.peers.items() if t < stale and p != self.peer]:
+                del self.peers[p]
+        sent = False
+        for p in self.peers:
+            try:
+                self._sock.sendto(data, p)
+                sent = True
+            except OSError:
+                pass
+        return sent
 
     def _close(self) -> None:
         self._sock.close()

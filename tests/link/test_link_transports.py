@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import socket
 
 import pytest
 from linkkit import encoder, make_pty, mod, pump, sample_frames
@@ -182,3 +183,40 @@ def test_pty_refuses_to_replace_a_regular_file(tmp_path):
     with pytest.raises(LinkUnreachable):
         Connection(f"pty:{f}")
     assert f.read_text() == "keep me"
+
+
+def test_udpin_serves_every_recent_peer_and_a_stray_datagram_does_not_redirect():
+    """Two ground stations share one udpin vehicle (like behind a MAVLink router)."""
+    from groundstation.link.connection import Connection
+
+    vehicle = Connection("udpin:127.0.0.1:0", system_id=1, component_id=1,
+                         gcs_heartbeat=False, heartbeat_hz=20.0)
+    vehicle.set_heartbeat(lambda: vehicle.mav.heartbeat_encode(9, 0, 0, 0, 3))
+    port = vehicle.local_address[1]
+    a = Connection(f"udpout:127.0.0.1:{port}")
+    b = Connection(f"udpout:127.0.0.1:{port}")
+    stray = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    stray.bind(("127.0.0.1", 0))
+    try:
+        heard = {"a": 0, "b": 0}
+        for name, gcs in (("a", a), ("b", b)):
+            gcs.subscribe(lambda m, n=name: heard.__setitem__(n, heard[n] + 1)
+                          if m.get_type() == "HEARTBEAT" and m.get_srcSystem() == 1 else None)
+        for _ in range(30):
+            a.poll(0.0)
+            b.poll(0.0)
+            vehicle.poll(0.01)
+        assert heard["a"] > 0 and heard["b"] > 0
+        assert len(vehicle.transport.peers) == 2
+        stray.sendto(b"\x00garbage", ("127.0.0.1", port))
+        vehicle.poll(0.05)
+        assert vehicle.transport.peer == stray.getsockname()
+        before = heard["a"]
+        for _ in range(30):  # the stray sender is the latest, yet `a` still hears the vehicle
+            vehicle.poll(0.01)
+            a.poll(0.0)
+        assert heard["a"] > before
+    finally:
+        stray.close()
+        for c in (a, b, vehicle):
+            c.close()

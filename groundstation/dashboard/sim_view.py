@@ -1,0 +1,60 @@
+"""The live dashboard of a simulated session: telemetry from the ground link, plus the
+simulator's truth as a ghost (truth never crosses MAVLink: it comes from the simulator
+object in the same process).
+
+Used by ``vtvl sim`` (SIL) and meant for every lockstep runner that exposes
+``on_gcs(conn)`` and ``on_poll(vehicle, msgs)`` hooks.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+from groundstation.dashboard.live import LiveDashboard
+from groundstation.dashboard.viewer import Dashboard, open_dashboard
+
+#: truth ghost rate (vehicle time)
+TRUTH_PERIOD_US = 20_000
+
+
+class SimSessionView:
+    """A dashboard (viewer and/or .rrd) fed by a simulated session's ground link.
+
+    Parameters
+    ----------
+    save : ``.rrd`` to record into (None: no file).
+    web : serve the web viewer on 127.0.0.1 even when a display exists.
+    viewer : show a viewer at all (native when a display exists, else the web viewer).
+    """
+
+    def __init__(self, save: str | os.PathLike[str] | None, *, web: bool = False,
+                 viewer: bool = True) -> None:
+        self.dash: Dashboard = open_dashboard(save=save, web=web, viewer=viewer)
+        self.live = LiveDashboard(self.dash.rec)
+        self._next_truth_us = 0
+        self._detach = None
+        self.mirror = None  # an incremental mirror comparator, when one is attached
+
+    @property
+    def url(self) -> str | None:
+        return self.dash.url
+
+    def on_gcs(self, conn: Any) -> None:
+        """Attach to the ground station's connection (every delivered message is shown)."""
+        self._detach = self.live.attach(conn)
+
+    def on_poll(self, vehicle: Any, msgs: list[Any]) -> None:
+        if vehicle.t_us >= self._next_truth_us:
+            self._next_truth_us = vehicle.t_us + TRUTH_PERIOD_US
+            self.live.log_truth(vehicle.sim.truth, vehicle.t_us)
+
+    def event(self, text: str, level: str = "INFO") -> None:
+        self.live.log_event(text, level)
+
+    def close(self) -> None:
+        if self._detach is not None:
+            self._detach()
+            self._detach = None
+        self.live.close()
+        self.dash.close()
