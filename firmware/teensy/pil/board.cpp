@@ -37,8 +37,11 @@ uint64_t ticks() {
         const uint32_t val = reg(kSysTickVal);
         const uint32_t after = g_tick_irqs;
         if (before != after) continue;
-        uint64_t t = static_cast<uint64_t>(before) * kReload + (kReload - 1 - val);
-        // A reload seen before its interrupt was taken: the count has not moved yet.
+        // The counter runs kReload-1 ... 1, 0, and the interrupt pends as it reaches 0
+        // (one count before the reload): 0 is the start of the next period.
+        const uint32_t in_period = val == 0 ? 0 : kReload - val;
+        uint64_t t = static_cast<uint64_t>(before) * kReload + in_period;
+        // Reached 0 or reloaded before its interrupt was taken: the count has not moved.
         if (t < last) t += kReload;
         last = t;
         return t;
