@@ -32,7 +32,7 @@ from .flight import FlightResult, HilVehicle, fly
 
 STARTUP_TIMEOUT_S = 10.0
 _PORT_RE = re.compile(r"udp listening (\S+):(\d+)")
-_FSW_RE = re.compile(r"flight software = ([^,\n]+)")
+_FSW_RE = re.compile(r"flight software = (.+?)(?:, \d+ parameters|$)", re.M)
 
 
 class SitlError(RuntimeError):
