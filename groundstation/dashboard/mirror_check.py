@@ -15,7 +15,8 @@ Limits, said in the dashboard's ``log/mirror`` and in the summary:
   and a setpoint by its VTVL_SETPOINT, whose ``q`` is the attitude setpoint *in use*
   (it follows a commanded change at the next slow loop), so the mirror may take a
   change a few steps late and its integrators then differ for a while; comparisons
-  within :data:`SETTLE_S` of such a change are plotted but do not raise alarms.
+  within :data:`SETTLE_S` of such a change are plotted but do not raise alarms (setpoint
+  fields the vehicle computes itself do not count: :func:`setpoint_settles`).
 * In the decimated mirror mode (HIGHRES_IMU slower than the fast loop), the mirror
   integrates fewer samples than the vehicle and the comparison is approximate: it is
   plotted, no alarms are raised, and the summary says so.
@@ -97,6 +98,20 @@ def follow_mode(fs, mode: int) -> None:
         fs._set_mode(FlightMode(mode), f"mode {FlightMode(mode).name} (from telemetry)")
 
 
+def setpoint_settles(mode: int, prev: tuple | None, key: tuple) -> bool:
+    """Whether a change of the reported active setpoint ``prev`` -> ``key`` (VTVL_SETPOINT
+    as ``(mask, q, alt, east, north, throttle, roll, pitch, yaw)``) was *commanded*, so
+    that the comparisons after it settle (no alarms for :data:`SETTLE_S`). The vehicle
+    computes some fields itself, and those change every slow loop without anything
+    being commanded: ``q`` (the attitude setpoint in use) in POS_HOLD and LAND, ``alt``
+    (the descent) in LAND. Counting them would keep the mirror settling for ever."""
+    if prev is None:
+        return True
+    computed = {1} if mode == 4 else {1, 2} if mode == 5 else set()   # POS_HOLD, LAND
+    return any(a != b for i, (a, b) in enumerate(zip(prev, key, strict=True))
+               if i not in computed)
+
+
 def alarm_text(what: str, value: float, unit: str, threshold: float) -> str:
     """The text of a divergence alarm (batch and live say the same)."""
     return f"mirror {what} divergence {value:.3g} {unit} > {threshold:g} {unit}"
@@ -153,6 +168,7 @@ def add_mirror_tasks(r: _Replay, progress: Callable[[float], None] | None = None
 
     # what the vehicle was told, on the vehicle clock [us]
     changes: list[tuple[int, int, object]] = []   # (time_us, kind order, payload)
+    quiet_t: set[int] = set()   # setpoint changes the vehicle computed: no settling
     if state is not None:
         sf = state.fields
         st_t = sf["time_usec"].astype(np.int64)
@@ -182,6 +198,11 @@ def add_mirror_tasks(r: _Replay, progress: Callable[[float], None] | None = None
         if len(sp):
             t_sp = (r.times(R.VTVL_SETPOINT, sp).vehicle_s * 1e6).astype(np.int64)
             f = sp.fields
+            if state is not None:
+                k_st = _latest_before(st_t, t_sp)
+                mode_sp = np.where(k_st >= 0, mode[np.clip(k_st, 0, len(mode) - 1)], 0)
+            else:
+                mode_sp = np.zeros(len(sp), dtype=np.int64)
             last = None
             for k in range(len(sp)):
                 key = (int(f["mask"][k]), tuple(f["q"][k].tolist()), float(f["alt"][k]),
@@ -189,6 +210,8 @@ def add_mirror_tasks(r: _Replay, progress: Callable[[float], None] | None = None
                        float(f["roll"][k]), float(f["pitch"][k]), float(f["yaw"][k]))
                 if key != last:
                     changes.append((int(t_sp[k]), 1, key))
+                    if not setpoint_settles(int(mode_sp[k]), last, key):
+                        quiet_t.add(int(t_sp[k]))
                     last = key
     pv = r.get(R.PARAM_VALUE)
     if pv is not None:
@@ -198,6 +221,8 @@ def add_mirror_tasks(r: _Replay, progress: Callable[[float], None] | None = None
             changes.append((int(t_pv[k]), 2, (name, float(pv.fields["param_value"][k]))))
     changes.sort(key=lambda c: (c[0], c[1]))
     change_t = np.array([c[0] for c in changes], dtype=np.int64)
+    settle_t = np.array([c[0] for c in changes if not (c[1] == 1 and c[0] in quiet_t)],
+                        dtype=np.int64)
 
     def apply_mode(m: int) -> None:
         follow_mode(fs, m)
@@ -262,10 +287,10 @@ def add_mirror_tasks(r: _Replay, progress: Callable[[float], None] | None = None
     settle_us = SETTLE_S * 1e6
 
     def settling(times_us: np.ndarray) -> np.ndarray:
-        if not len(change_t):
+        if not len(settle_t):
             return np.zeros(len(times_us), dtype=bool)
-        k = _latest_before(change_t, times_us)
-        since = times_us - change_t[np.clip(k, 0, len(change_t) - 1)]
+        k = _latest_before(settle_t, times_us)
+        since = times_us - settle_t[np.clip(k, 0, len(settle_t) - 1)]
         return (k >= 0) & (since < settle_us)
 
     alarm_t: list[float] = []

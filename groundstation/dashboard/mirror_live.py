@@ -64,6 +64,7 @@ from groundstation.dashboard.mirror_check import (
     MirrorSummary,
     alarm_text,
     follow_mode,
+    setpoint_settles,
 )
 from groundstation.link import codec
 
@@ -113,7 +114,7 @@ class LiveMirror:
         stream, alarms, the summary); e.g. print them.
     on_alarm : ``on_alarm(time_s, text)`` for each alarm (vehicle time).
     vehicle_system : only messages from this MAVLink system are used (None: the first
-        system that sends VTVL_STATE or HIGHRES_IMU).
+        sender that is not a ground station, i.e. not system 255 nor a GCS heartbeat).
     fs_factory : builds the mirror's FlightSoftware (default: the nominal parameters).
     """
 
@@ -166,10 +167,10 @@ class LiveMirror:
             return
         with self._lock:
             if self.vehicle_system is None:
-                if mtype in ("VTVL_STATE", "HIGHRES_IMU"):
-                    self.vehicle_system = src
-                else:
+                # the first sender that is not a ground station (GCS heartbeat, id 255)
+                if src == 255 or (mtype == "HEARTBEAT" and int(msg.type) == 6):
                     return
+                self.vehicle_system = src
             if src != self.vehicle_system:
                 return
             if mtype == "COMMAND_ACK":
@@ -204,8 +205,10 @@ class LiveMirror:
                 key = (int(data.mask), tuple(data.q), data.alt_m, data.east_m, data.north_m,
                        data.throttle, data.roll_rad, data.pitch_rad, data.yaw_rad)
                 if key != self._last_setpoint:
+                    mode = self._prev_state[1] if self._prev_state is not None else _DISARMED
+                    settles = setpoint_settles(mode, self._last_setpoint, key)
                     self._last_setpoint = key
-                    self._arrived.append((1, key))
+                    self._arrived.append((1 if settles else 4, key))
 
     def _on_imu(self, d: codec.Imu) -> None:
         t = int(d.time_us)
@@ -303,7 +306,7 @@ class LiveMirror:
         for kind, payload in step.changes:
             if kind == 0:
                 follow_mode(fs, payload)
-            elif kind == 1:
+            elif kind in (1, 4):     # 4: a setpoint change the vehicle computed
                 m, q, alt, east, north, thr, rl, pt, yw = payload
                 fs.set_setpoint(Setpoint(q=q, alt_m=alt, east_m=east, north_m=north,
                                          throttle=thr, roll_rad=rl, pitch_rad=pt, yaw_rad=yw,
@@ -312,7 +315,7 @@ class LiveMirror:
                 fs.set_param(*payload)
             elif kind == 3:
                 fs.calibrate(gyro=True, level=False)
-        if step.changes:
+        if any(kind != 4 for kind, _p in step.changes):
             self._change_t.append(now)           # steps run in time order: stays sorted
         mode = self._classify()
         if mode != self._stream_mode:
