@@ -1,29 +1,23 @@
 """Real browser: headless Debian chromium (driven by playwright) opens the web viewer
 that ``vtvl replay --web`` serves on 127.0.0.1, and the screenshot shows a rendered
-dashboard, not a blank page. (``vtvl sim --web`` gets the same test from its owner.)"""
+dashboard, not a blank page. (``vtvl sim --web``: test_sim_web.py.)"""
 
 from __future__ import annotations
 
 import os
 import re
-import shutil
 import socket
 import subprocess
 import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
+from browserkit import CHROMIUM, assert_rendered, screenshot_dashboard  # noqa: E402
 
 from groundstation.dashboard.demo_log import write_demo_tlog
 from groundstation.dashboard.viewer import free_port
 
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-LAUNCH_ARGS = ["--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
-               "--disable-background-networking"]
-WASM_LOAD_S = 20.0
-INGEST_MAX_S = 90.0
 SCREENSHOT = Path(os.environ.get("VTVL_SCREENSHOT_DIR", "/tmp")) / "vtvl_dashboard_web.png"
 
 
@@ -86,40 +80,6 @@ def test_served_viewer_listens_on_loopback_only(served):
 @pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed "
                     "(apt-get install chromium; .ci/run does)")
 def test_web_viewer_renders_the_dashboard(served):
-    pw = pytest.importorskip("playwright.sync_api", reason="playwright (test extra) missing")
     url, _web, _grpc = served
-    from PIL import Image
-
-    def plotted_pixels(path: Path) -> tuple[int, np.ndarray]:
-        """Pixels of the estimate/setpoint line colours in the plots (right part)."""
-        img = np.asarray(Image.open(path).convert("RGB"), dtype=np.int32)
-        plots = img[:, int(0.42 * img.shape[1]):]
-        n = 0
-        for rgb in ((31, 119, 180), (255, 127, 14)):
-            n += int((np.abs(plots - np.array(rgb)).max(axis=2) < 40).sum())
-        return n, img
-
-    with pw.sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=LAUNCH_ARGS)
-        try:
-            page = browser.new_page(viewport={"width": 1600, "height": 900})
-            page.goto(url, wait_until="load", timeout=60_000)
-            page.wait_for_timeout(WASM_LOAD_S * 1000)   # the viewer's wasm loads
-            # then it ingests the recording: on a loaded 2-core machine under the
-            # software rasteriser that can take a while more; poll the screenshot
-            deadline = time.monotonic() + INGEST_MAX_S
-            while True:
-                page.screenshot(path=str(SCREENSHOT))
-                lines, img = plotted_pixels(SCREENSHOT)
-                if lines > 2000 or time.monotonic() > deadline:
-                    break
-                page.wait_for_timeout(5000)
-        finally:
-            browser.close()
-    assert img.shape[:2] == (900, 1600)
-    # not blank: a blank or loading page is (nearly) one colour
-    assert img.std() > 10.0, f"screenshot looks blank (std {img.std():.1f}): {SCREENSHOT}"
-    colours = np.unique((img // 8).reshape(-1, 3), axis=0)
-    assert len(colours) > 200, f"only {len(colours)} colours: {SCREENSHOT}"
-    # and the dashboard is drawn, not just its layout: estimate and setpoint lines
-    assert lines > 2000, f"no plotted lines ({lines} line pixels): {SCREENSHOT}"
+    lines, img = screenshot_dashboard(url, SCREENSHOT)
+    assert_rendered(lines, img, SCREENSHOT)

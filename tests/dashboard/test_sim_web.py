@@ -1,0 +1,74 @@
+"""``vtvl sim``, the main job: the live dashboard of a real-time SIL flight.
+
+On this display-less machine the web viewer is served on 127.0.0.1; headless chromium
+opens it during the flight and the screenshot shows the rendered dashboard. The recorded
+.rrd is read back for the live entity paths, the truth ghost among them.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from browserkit import CHROMIUM, assert_rendered, screenshot_dashboard
+from dashkit import read_rrd
+from typer.testing import CliRunner
+
+from groundstation.commands.main import app
+
+SCREENSHOT = Path(os.environ.get("VTVL_SCREENSHOT_DIR", "/tmp")) / "vtvl_sim_web.png"
+
+
+def test_sim_records_tlog_and_rrd_with_the_truth_ghost(tmp_path, monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    tlog, rrd = tmp_path / "f.tlog", tmp_path / "f.rrd"
+    out = CliRunner().invoke(app, ["sim", "--scenario", "hover", "--duration", "3",
+                                   "--speed", "4", "--tlog", str(tlog), "--save", str(rrd)])
+    assert out.exit_code == 0, out.output
+    assert "127.0.0.1" in out.stderr  # no display: the web viewer, on loopback
+    assert f"recording: {rrd}" in out.stdout
+    entities = {e.lstrip("/") for e in read_rrd(rrd)[0]}
+    for path in ("world/vehicle", "world/truth", "timeseries/attitude/pitch/estimate",
+                 "timeseries/attitude/pitch/truth", "timeseries/edf/pwm"):
+        assert any(e == path or e.startswith(path + "/") for e in entities), path
+    assert tlog.stat().st_size > 50_000
+
+
+def test_sim_bad_save_path_is_one_line():
+    out = CliRunner().invoke(app, ["sim", "--save", "x.txt"])
+    assert out.exit_code == 2 and "needs a .rrd" in out.stderr
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed "
+                    "(apt-get install chromium; .ci/run does)")
+def test_sim_web_viewer_renders_the_live_flight(tmp_path):
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    proc = subprocess.Popen(
+        [sys.executable, "-c", "from groundstation.commands.main import app; app()", "sim",
+         "--web", "--scenario", "hover", "--duration", "150", "--tlog",
+         str(tmp_path / "w.tlog")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        text=True, env=env)
+    try:
+        url = None
+        deadline = time.monotonic() + 60
+        while url is None and time.monotonic() < deadline:
+            line = proc.stderr.readline()
+            if not line and proc.poll() is not None:
+                break
+            m = re.search(r"dashboard: (\S+)", line)
+            url = m.group(1) if m else None
+        assert url and url.startswith("http://127.0.0.1:"), url
+        lines, img = screenshot_dashboard(url, SCREENSHOT)
+        assert_rendered(lines, img, SCREENSHOT)
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(15)
+        except subprocess.TimeoutExpired:
+            proc.kill()
