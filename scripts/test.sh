@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
-# Install, then run the whole test suite. pytest's exit 5 ("no tests ran") fails too.
+# Install (Debian packages, venv, package), then run the whole test suite. pytest's exit 5 ("no tests ran") fails too.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+bash scripts/install_system.sh
 bash scripts/install.sh
 set +e
 .venv/bin/python -m pytest "$@"
