@@ -5,8 +5,9 @@ ground station's Unix time. The two are aligned on the vehicle timestamps both c
 every message the ground station received from the vehicle with a ``time_usec`` (or
 ``time_boot_ms``) field gives a sample ``offset = ground stamp - vehicle time``, which is
 the clock offset plus that message's link latency. Per 10 s of vehicle time (at least
-8 bins) the smallest offset (the least-delayed message) is kept, and a line through those minima
-(offset and drift) maps vehicle time onto ground time. Without such messages the
+8 bins) the smallest offset (the least-delayed message) is kept; a line through those
+minima gives the drift, and the offset is set under every sample (no message arrives
+before it was sent), which maps vehicle time onto ground time. Without such messages the
 vehicle's TIMESYNC replies (``tc1`` = vehicle time [ns]) give the samples instead.
 
 The merged log is in ground time (Unix µs), sorted, and holds:
@@ -110,10 +111,9 @@ def fit_clock(samples: list[tuple[int, int]], method: str) -> ClockFit:
         k = int(np.argmin(off[sel]))
         mins_t.append(tv[sel][k])
         mins_o.append(off[sel][k])
-    if len(mins_t) >= 3:
-        slope, icpt = np.polyfit(mins_t, mins_o, 1)
-    else:
-        slope, icpt = 0.0, float(min(mins_o))
+    slope = float(np.polyfit(mins_t, mins_o, 1)[0]) if len(mins_t) >= 3 else 0.0
+    # with that drift, the offset under every sample: no message arrives before it left
+    icpt = float(np.min(off - slope * tv))
     return ClockFit(method, float(icpt), float(slope * 1e6), len(samples), len(mins_t))
 
 
