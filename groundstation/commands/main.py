@@ -66,6 +66,11 @@ from groundstation.commands.pil_cmd import pil_app  # noqa: E402
 
 app.add_typer(pil_app, name="pil")
 
+from groundstation.commands.stream_cmd import stream_command  # noqa: E402
+
+app.command("stream")(stream_command)
+app.command("connect", help="Alias of `vtvl stream URL`.")(stream_command)
+
 
 def main() -> None:  # pragma: no cover - console entry
     app()

@@ -29,6 +29,9 @@ vehicle. What the vehicle was told is learnt from the telemetry, as the batch do
 * the active setpoint from VTVL_SETPOINT (target_system 0), parameters from
   PARAM_VALUE, a rest calibration from the vehicle's "calibration started" STATUSTEXT
   (gyro calibration; a level one is not told apart): each from the next step on.
+* a stream joined after boot (a real vehicle's, always) missed the boot calibration: the
+  mirror starts from scratch and raises no alarms (it still plots) until the vehicle
+  calibrates again (`vtvl calibrate`), which restarts both estimators alike.
 
 Unlike the batch, which dates these through the receive clock, arrival order dates them
 exactly: the vehicle handles a command between two steps and answers before the next
@@ -70,8 +73,10 @@ from groundstation.link import codec
 
 #: IMU intervals the lossless/decimated decision looks at
 RATE_WINDOW = 32
-#: a stream whose first IMU sample is later than this after boot joined late [s]
-LATE_JOIN_S = 0.5
+#: a stream whose first IMU sample is later than this after boot joined late [s]; when
+#: the vehicle had calibrated (or started to) before, the mirror raises no alarms until
+#: it sees a calibration start
+LATE_JOIN_S = 0.05
 #: without VTVL_STATE, steps are run this far behind the newest IMU sample [us]
 MAX_HOLD_US = 200_000
 #: accepted ACKs of these commands do not change the flight mode
@@ -148,6 +153,8 @@ class LiveMirror:
         self._stream_mode: str | None = None
         self._decimated_dt_us: float | None = None
         self._first_imu_us: int | None = None
+        self._synced = True          # False while a late-joined mirror awaits a calibration
+        self._was_unsynced = False
         self._missed_steps = 0
         self._closed_summary: MirrorSummary | None = None
         self.summary_ = MirrorSummary(False, note="no HIGHRES_IMU stream (mirror stream off)")
@@ -187,6 +194,9 @@ class LiveMirror:
                 text = codec.decode(msg).text
                 if text.startswith(CALIBRATION_STARTED):
                     self._arrived.append((3, None))
+                elif text.startswith("calibration done") and not self.fs.state.calibrating \
+                        and not any(k == 3 for s in self._pending for k, _p in s.changes):
+                    self._unsync("its calibration had started before")
                 return
             data = codec.decode(msg)
             if data is None:
@@ -244,8 +254,20 @@ class LiveMirror:
         else:
             step.power = PowerSample(t, float(d.voltage_v), float(d.current_a))
 
+    def _unsync(self, why: str) -> None:
+        if self._synced and self._first_imu_us is not None \
+                and self._first_imu_us > LATE_JOIN_S * 1e6:
+            self._synced = False
+            self._was_unsynced = True
+            self._say("WARN", f"mirror: stream joined {self._first_imu_us * 1e-6:.2f} s after "
+                      f"boot ({why}): the mirror missed that calibration and starts from "
+                      "scratch; no alarms until a calibration (`vtvl calibrate`) "
+                      "resynchronises it")
+
     def _on_state(self, d: codec.VehicleState) -> None:
         t, mode = int(d.time_us), int(d.flight_mode)
+        if self._prev_state is None and int(d.estimator_flags) & 16:   # CALIBRATED
+            self._unsync("the vehicle was calibrated already")
         self._state_cmp[t] = tuple(d.q)
         prev_t, prev_mode = (self._prev_state if self._prev_state is not None
                              else (t - 1, _DISARMED))
@@ -315,6 +337,10 @@ class LiveMirror:
                 fs.set_param(*payload)
             elif kind == 3:
                 fs.calibrate(gyro=True, level=False)
+                if not self._synced:
+                    self._synced = True
+                    self._say("INFO", "mirror: the vehicle calibrates: mirror resynchronised "
+                              "(alarms on once the calibration is done)")
         if any(kind != 4 for kind, _p in step.changes):
             self._change_t.append(now)           # steps run in time order: stays sorted
         mode = self._classify()
@@ -369,7 +395,7 @@ class LiveMirror:
                 self._over[what] = False
                 continue
             store.append(v)
-            over = lossless and v > thr and not settling
+            over = lossless and self._synced and v > thr and not settling
             if over and not self._over[what]:
                 alarms.append(alarm_text(what, v, unit, thr))
             self._over[what] = over
@@ -445,9 +471,12 @@ class LiveMirror:
                 notes.append(f"{self._missed_steps} gap(s) in the IMU stream (lost samples: "
                              "the mirror skipped steps)")
             if self._first_imu_us is not None and self._first_imu_us > LATE_JOIN_S * 1e6:
-                notes.append(f"stream joined {self._first_imu_us * 1e-6:.1f} s after boot: the "
-                             "mirror started from scratch (no boot calibration); a `vtvl "
-                             "calibrate` on the pad resynchronises it")
+                notes.append(f"stream joined {self._first_imu_us * 1e-6:.2f} s after boot: the "
+                             "mirror started from scratch" + (
+                                 "" if not self._was_unsynced else
+                                 "; resynchronised by a calibration" if self._synced else
+                                 ", no alarms: a `vtvl calibrate` on the pad resynchronises "
+                                 "it"))
             out.note = "; ".join(notes)
             return out
 

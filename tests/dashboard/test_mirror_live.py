@@ -139,6 +139,6 @@ def test_live_mirror_agrees_with_the_batch_mirror_on_a_log(tmp_path, tamper):
     conn.close()
     got = live.close().as_dict()
     want = batch.as_dict()
-    assert "joined 1.0 s after boot" in got.pop("note")   # the log starts at 1 s
+    assert "joined 1.00 s after boot" in got.pop("note")   # the log starts at 1 s
     want.pop("note")
     assert got == want
