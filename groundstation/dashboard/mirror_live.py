@@ -73,9 +73,8 @@ from groundstation.link import codec
 
 #: IMU intervals the lossless/decimated decision looks at
 RATE_WINDOW = 32
-#: a stream whose first IMU sample is later than this after boot joined late [s]; when
-#: the vehicle had calibrated (or started to) before, the mirror raises no alarms until
-#: it sees a calibration start
+#: a stream whose first IMU sample is later than this after boot joined late [s]: the
+#: mirror missed the boot calibration and raises no alarms until it sees one start
 LATE_JOIN_S = 0.05
 #: without VTVL_STATE, steps are run this far behind the newest IMU sample [us]
 MAX_HOLD_US = 200_000
@@ -121,17 +120,22 @@ class LiveMirror:
     vehicle_system : only messages from this MAVLink system are used (None: the first
         sender that is not a ground station, i.e. not system 255 nor a GCS heartbeat).
     fs_factory : builds the mirror's FlightSoftware (default: the nominal parameters).
+    late_join_s : a stream whose first IMU sample is later than this after boot [s] has
+        missed the vehicle's boot calibration: no alarms until the vehicle calibrates
+        again. None: the first sample is the vehicle's boot (synthetic logs).
     """
 
     def __init__(self, sink: Any = None, *, on_text: Callable[[str, str], None] | None = None,
                  on_alarm: Callable[[float, str], None] | None = None,
                  vehicle_system: int | None = None,
-                 fs_factory: Callable[[], Any] | None = None) -> None:
+                 fs_factory: Callable[[], Any] | None = None,
+                 late_join_s: float | None = LATE_JOIN_S) -> None:
         from groundstation.gnc_mirror.flight_software import FlightSoftware
 
         self.sink = sink
         self.on_text = on_text
         self.on_alarm = on_alarm
+        self.late_join_s = late_join_s
         self.vehicle_system = vehicle_system
         self.fs = fs_factory() if fs_factory is not None else FlightSoftware()
         self._lock = threading.RLock()
@@ -194,9 +198,7 @@ class LiveMirror:
                 text = codec.decode(msg).text
                 if text.startswith(CALIBRATION_STARTED):
                     self._arrived.append((3, None))
-                elif text.startswith("calibration done") and not self.fs.state.calibrating \
-                        and not any(k == 3 for s in self._pending for k, _p in s.changes):
-                    self._unsync("its calibration had started before")
+
                 return
             data = codec.decode(msg)
             if data is None:
@@ -228,6 +230,8 @@ class LiveMirror:
             self._intervals.append(t - self._last_imu_us)
         else:
             self._first_imu_us = t
+            if self.late_join_s is not None and t > self.late_join_s * 1e6:
+                self._unsync("it may have calibrated, or be calibrating")
         self._last_imu_us = t
         step = _Step(t, tuple(d.gyro_body_rad_s), tuple(d.accel_body_m_s2),
                      changes=self._arrived, ack_before=self._ack_since_imu)
@@ -255,8 +259,7 @@ class LiveMirror:
             step.power = PowerSample(t, float(d.voltage_v), float(d.current_a))
 
     def _unsync(self, why: str) -> None:
-        if self._synced and self._first_imu_us is not None \
-                and self._first_imu_us > LATE_JOIN_S * 1e6:
+        if self._synced and not self._was_unsynced and self._first_imu_us is not None:
             self._synced = False
             self._was_unsynced = True
             self._say("WARN", f"mirror: stream joined {self._first_imu_us * 1e-6:.2f} s after "
@@ -266,8 +269,6 @@ class LiveMirror:
 
     def _on_state(self, d: codec.VehicleState) -> None:
         t, mode = int(d.time_us), int(d.flight_mode)
-        if self._prev_state is None and int(d.estimator_flags) & 16:   # CALIBRATED
-            self._unsync("the vehicle was calibrated already")
         self._state_cmp[t] = tuple(d.q)
         prev_t, prev_mode = (self._prev_state if self._prev_state is not None
                              else (t - 1, _DISARMED))
@@ -470,10 +471,9 @@ class LiveMirror:
             if self._missed_steps:
                 notes.append(f"{self._missed_steps} gap(s) in the IMU stream (lost samples: "
                              "the mirror skipped steps)")
-            if self._first_imu_us is not None and self._first_imu_us > LATE_JOIN_S * 1e6:
+            if self._was_unsynced:
                 notes.append(f"stream joined {self._first_imu_us * 1e-6:.2f} s after boot: the "
                              "mirror started from scratch" + (
-                                 "" if not self._was_unsynced else
                                  "; resynchronised by a calibration" if self._synced else
                                  ", no alarms: a `vtvl calibrate` on the pad resynchronises "
                                  "it"))

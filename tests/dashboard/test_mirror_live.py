@@ -132,13 +132,9 @@ def test_live_mirror_agrees_with_the_batch_mirror_on_a_log(tmp_path, tamper):
     batch = replay_tlog(path, rec, mirror=True).mirror
     rec.disconnect()
     conn = Connection(f"file:{path}")
-    live = LiveMirror()
+    live = LiveMirror(late_join_s=None)   # the log starts at the (synthetic) boot
     live.attach(conn)
     while conn.poll(0.0):
         pass
     conn.close()
-    got = live.close().as_dict()
-    want = batch.as_dict()
-    assert "joined 1.00 s after boot" in got.pop("note")   # the log starts at 1 s
-    want.pop("note")
-    assert got == want
+    assert live.close().as_dict() == batch.as_dict()
