@@ -164,6 +164,10 @@ def sim(
             metrics = dict(result.metrics)
             if result.link_faults is not None:
                 metrics["link_faults"] = result.link_faults
+            if view is not None and (summary := view.end_flight()) is not None:
+                metrics["mirror"] = summary.as_dict()
+                if not as_json:
+                    typer.echo(f"mirror: {summary.line()}")
             print_metrics(metrics, as_json)
             if not as_json:
                 typer.echo(f"tlog: {run_tlog}")

@@ -12,6 +12,7 @@ import os
 from typing import Any
 
 from groundstation.dashboard.live import LiveDashboard
+from groundstation.dashboard.mirror_live import LiveMirror
 from groundstation.dashboard.viewer import Dashboard, open_dashboard
 
 #: truth ghost rate (vehicle time)
@@ -29,20 +30,39 @@ class SimSessionView:
     """
 
     def __init__(self, save: str | os.PathLike[str] | None, *, web: bool = False,
-                 viewer: bool = True) -> None:
+                 viewer: bool = True, mirror: bool = True) -> None:
         self.dash: Dashboard = open_dashboard(save=save, web=web, viewer=viewer)
         self.live = LiveDashboard(self.dash.rec)
         self._next_truth_us = 0
-        self._detach = None
-        self.mirror = None  # an incremental mirror comparator, when one is attached
+        self._detach: list = []
+        #: the GNC mirror re-run on the decoded telemetry (never on the simulator's state)
+        self.mirror = LiveMirror(self.live) if mirror else None
+        self.mirror_summaries: list = []
 
     @property
     def url(self) -> str | None:
         return self.dash.url
 
     def on_gcs(self, conn: Any) -> None:
-        """Attach to the ground station's connection (every delivered message is shown)."""
-        self._detach = self.live.attach(conn)
+        """Attach to the ground station's connection (every delivered message is shown,
+        and fed to the mirror comparison)."""
+        if self.mirror is not None and self.mirror_summaries:
+            self.mirror = LiveMirror(self.live)  # a new flight: a fresh mirror
+        self._detach = [self.live.attach(conn)]
+        if self.mirror is not None:
+            self._detach.append(self.mirror.attach(conn))
+
+    def end_flight(self):
+        """Close this flight's mirror comparison; its summary (or None without a mirror)."""
+        for undo in self._detach:
+            if undo is not None:
+                undo()
+        self._detach = []
+        if self.mirror is None:
+            return None
+        summary = self.mirror.close()
+        self.mirror_summaries.append(summary)
+        return summary
 
     def on_poll(self, vehicle: Any, msgs: list[Any]) -> None:
         if vehicle.t_us >= self._next_truth_us:
@@ -53,8 +73,7 @@ class SimSessionView:
         self.live.log_event(text, level)
 
     def close(self) -> None:
-        if self._detach is not None:
-            self._detach()
-            self._detach = None
+        if self._detach:
+            self.end_flight()
         self.live.close()
         self.dash.close()

@@ -91,6 +91,13 @@ def run(scenario: Scenario, options: RunOptions | None = None,
         from groundstation.onboard_log.card import SdCard
 
         sd_card = SdCard(opt.sd_dir)
+    if gcs is not None:
+        # the ground station's first heartbeat reaches the vehicle before its first step,
+        # so it streams from boot (a mirror comparison needs every step from the start)
+        gcs.poll(0.0)
+        if proxy is not None:
+            proxy.pump()
+        vconn.poll(0.2)
     vehicle = SilVehicle(scenario, seed=opt.seed, params=opt.params, conn=vconn, plant=plant,
                          sd_card=sd_card)
     if vehicle.onboard_log is not None:  # lockstep: a full log queue waits, never drops
