@@ -86,9 +86,9 @@ def test_cli_headless_json_and_errors(tmp_path):
 def test_link_faults_really_go_through_the_proxy_and_outage_is_marked(tmp_path):
     runner = CliRunner()
     tlog = tmp_path / "cut.tlog"
-    out = runner.invoke(app, ["sim", "--headless", "--scenario", "hover", "--duration", "7",
+    out = runner.invoke(app, ["sim", "--headless", "--scenario", "hover", "--duration", "8",
                               "--json", "--tlog", str(tlog),
-                              "--link-faults", "loss=0.2,cut=2-5,seed=3"])
+                              "--link-faults", "loss=0.1,cut=3-6,seed=3"])
     assert out.exit_code == 0, out.output
     m = json.loads(out.stdout)
     down = m["link_faults"]["down"]
