@@ -1,9 +1,9 @@
 // COMMAND_LONG -> COMMAND_ACK. The flight software decides arm/disarm/mode/calibration/
 // setpoint; message intervals and the mirror mode are the link's own business.
 #include <cmath>
-#include <cstdio>
 
 #include "comms.h"
+#include "fmt.h"
 
 namespace vtvl {
 
@@ -85,8 +85,8 @@ CommandResult Comms::run_command(const mavlink_command_long_t& c, Reason& why) {
             const int32_t interval = static_cast<int32_t>(c.param2);
             if (!intervals_.set(id, interval, now_us_)) {
                 char text[51];
-                std::snprintf(text, sizeof(text), "interval: msg %lu not streamed",
-                              static_cast<unsigned long>(id));
+                TextBuilder(text, sizeof(text)).str("interval: msg ").integer(id)
+                    .str(" not streamed");
                 why.set(text);
                 return CommandResult::unsupported;
             }

@@ -2,10 +2,10 @@
 // all answered with PARAM_VALUE. A refused PARAM_SET keeps the old value and echoes it
 // (so a client retrying "until the echo matches" sees the refusal), with a STATUSTEXT
 // giving the reason. Unknown names get only the STATUSTEXT: there is no value to echo.
-#include <cstdio>
 #include <cstring>
 
 #include "comms.h"
+#include "fmt.h"
 
 namespace vtvl {
 
@@ -50,7 +50,8 @@ void Comms::handle_param_request_read(const mavlink_message_t& msg) {
     if (index < 0) index = fsw_.find_param(name);
     if (index < 0 || index >= fsw_.param_count()) {
         char text[51];
-        std::snprintf(text, sizeof(text), "param %.16s: unknown", index < 0 ? name : "index");
+        TextBuilder(text, sizeof(text)).str("param ").str(index < 0 ? name : "index", 16)
+            .str(": unknown");
         statustext(MAV_SEVERITY_WARNING, text);
         return;
     }
@@ -69,7 +70,7 @@ void Comms::handle_param_set(const mavlink_message_t& msg) {
     const int index = fsw_.find_param(name);
     if (index < 0) {
         char text[51];
-        std::snprintf(text, sizeof(text), "param %.16s: unknown, not set", name);
+        TextBuilder(text, sizeof(text)).str("param ").str(name, 16).str(": unknown, not set");
         statustext(MAV_SEVERITY_WARNING, text);
         return;
     }

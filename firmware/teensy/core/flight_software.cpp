@@ -1,9 +1,9 @@
 #include "flight_software.h"
 
 #include <cmath>
-#include <cstdio>
 #include <cstring>
 
+#include "fmt.h"
 #include "geo.h"
 #include "text.h"
 #include "vtvl_params.h"
@@ -165,7 +165,8 @@ CmdResult FlightSoftware::arm() {
     CmdResult r;
     if (state.mode != FlightMode::DISARMED) {
         if (state.mode == FlightMode::KILL) {
-            std::snprintf(r.reason, sizeof(r.reason), "cannot arm in %s", mode_name(state.mode));
+            TextBuilder(r.reason, sizeof(r.reason)).str("cannot arm in ")
+                .str(mode_name(state.mode));
         } else {
             copy_text(r.reason, sizeof(r.reason), "already armed");
         }
@@ -173,7 +174,7 @@ CmdResult FlightSoftware::arm() {
     }
     char fails[140];
     if (prearm_failures(fails, sizeof(fails)) > 0) {
-        std::snprintf(r.reason, sizeof(r.reason), "arming refused: %s", fails);
+        TextBuilder(r.reason, sizeof(r.reason)).str("arming refused: ").str(fails);
         event(kWarning, r.reason);
         return r;
     }
@@ -189,8 +190,8 @@ CmdResult FlightSoftware::disarm(bool force) {
         return r;
     }
     if (is_flying(state.mode) && !force) {
-        std::snprintf(r.reason, sizeof(r.reason), "refusing to disarm in %s: land first or force",
-                      mode_name(state.mode));
+        TextBuilder(r.reason, sizeof(r.reason)).str("refusing to disarm in ")
+            .str(mode_name(state.mode)).str(": land first or force");
         return r;
     }
     set_mode_internal(FlightMode::DISARMED, "disarmed");
@@ -205,7 +206,7 @@ void FlightSoftware::kill(const char* reason) {
 CmdResult FlightSoftware::set_mode(int mode_in) {
     CmdResult r;
     if (mode_in < 0 || mode_in >= kModeCount) {
-        std::snprintf(r.reason, sizeof(r.reason), "unknown flight mode %d", mode_in);
+        TextBuilder(r.reason, sizeof(r.reason)).str("unknown flight mode ").integer(mode_in);
         return r;
     }
     const FlightMode mode = static_cast<FlightMode>(mode_in);
@@ -218,11 +219,11 @@ CmdResult FlightSoftware::set_mode(int mode_in) {
     if (mode == FlightMode::ARMED_IDLE && state.mode == FlightMode::DISARMED) return arm();
     const char* why = "";
     if (!check_mode_change(state.mode, mode, nav.gnss_valid(), nav.tof_valid(), why)) {
-        std::snprintf(r.reason, sizeof(r.reason), "%s refused: %s", mode_name(mode), why);
+        TextBuilder(r.reason, sizeof(r.reason)).str(mode_name(mode)).str(" refused: ").str(why);
         return r;
     }
     char text[40];
-    std::snprintf(text, sizeof(text), "mode %s", mode_name(mode));
+    TextBuilder(text, sizeof(text)).str("mode ").str(mode_name(mode));
     set_mode_internal(mode, text);
     set_reason(r, true, text);
     return r;
@@ -400,9 +401,8 @@ ActuatorPwm FlightSoftware::step(int64_t now_us, const ImuSample* imu, const Tof
             bool first = true;
             for (int b = 0; b < 6; ++b) {
                 if (!(fresh & (1u << b))) continue;
-                const size_t used = std::strlen(text);
-                std::snprintf(text + used, sizeof(text) - used, "%s%s", first ? "" : ", ",
-                              kFailsafeNames[b]);
+                TextBuilder::after(text, sizeof(text)).str(first ? "" : ", ")
+                    .str(kFailsafeNames[b]);
                 first = false;
             }
             event(kWarning, text);
@@ -462,10 +462,11 @@ void FlightSoftware::calibration_sample(const ImuSample& imu) {
         const EVec3 b = cal.gyro_bias_rad_s();
         prefilter.set_gyro_bias(b);
         prefilter.reset();
-        const size_t used = std::strlen(text);
-        std::snprintf(text + used, sizeof(text) - used, "gyro bias (%.3f, %.3f, %.3f) deg/s",
-                      static_cast<double>(b[0]) * kRadToDeg, static_cast<double>(b[1]) * kRadToDeg,
-                      static_cast<double>(b[2]) * kRadToDeg);
+        TextBuilder::after(text, sizeof(text))
+            .str("gyro bias (").fixed(static_cast<double>(b[0]) * kRadToDeg, 3)
+            .str(", ").fixed(static_cast<double>(b[1]) * kRadToDeg, 3)
+            .str(", ").fixed(static_cast<double>(b[2]) * kRadToDeg, 3)
+            .str(") deg/s");
     }
     // The attitude integrated during the calibration used the uncorrected gyro: restart
     // the AHRS from the mean resting accelerometer, heading zero as at power-on, for a
@@ -480,9 +481,9 @@ void FlightSoftware::calibration_sample(const ImuSample& imu) {
     }
     conv_since_us_ = kNever;
     if (cal_level_) {
-        const size_t used = std::strlen(text);
-        std::snprintf(text + used, sizeof(text) - used, "%slevel tilt %.2f deg",
-                      cal_gyro_ ? ", " : "", static_cast<double>(cal.tilt_rad()) * kRadToDeg);
+        TextBuilder::after(text, sizeof(text))
+            .str(cal_gyro_ ? ", " : "").str("level tilt ")
+            .fixed(static_cast<double>(cal.tilt_rad()) * kRadToDeg, 2).str(" deg");
     }
     st.estimator_flags = static_cast<uint16_t>(st.estimator_flags | kEstCalibrated);
     event(kInfo, text);

@@ -1,9 +1,9 @@
 #include "modes.h"
 
 #include <cmath>
-#include <cstdio>
 #include <cstring>
 
+#include "fmt.h"
 #include "text.h"
 #include "vtvl_params.h"
 
@@ -50,21 +50,21 @@ int prearm_failures(const PrearmInputs& inp, const ParamStore& p, char* out, siz
     }
     if ((checks & kArmAhrs) && !inp.ahrs_converged) append(out, out_len, n, "AHRS not converged");
     if ((checks & kArmTilt) && !(inp.tilt_rad <= pv(p, ARM_TILT_MAX))) {
-        std::snprintf(buf, sizeof(buf), "tilt %.1f deg above the %.1f deg limit",
-                      inp.tilt_rad * kRadToDeg, pv(p, ARM_TILT_MAX) * kRadToDeg);
+        TextBuilder(buf, sizeof(buf)).str("tilt ").fixed(inp.tilt_rad * kRadToDeg, 1)
+            .str(" deg above the ").fixed(pv(p, ARM_TILT_MAX) * kRadToDeg, 1).str(" deg limit");
         append(out, out_len, n, buf);
     }
     if ((checks & kArmThrottle) && !(inp.throttle_sp <= pv(p, ARM_THR_MAX))) {
-        std::snprintf(buf, sizeof(buf), "throttle setpoint %.2f not low (max %.2f)",
-                      inp.throttle_sp, pv(p, ARM_THR_MAX));
+        TextBuilder(buf, sizeof(buf)).str("throttle setpoint ").fixed(inp.throttle_sp, 2)
+            .str(" not low (max ").fixed(pv(p, ARM_THR_MAX), 2).str(")");
         append(out, out_len, n, buf);
     }
     if (checks & kArmBattery) {
         if (!inp.has_battery) {
             append(out, out_len, n, "no battery measurement");
         } else if (!(inp.battery_v >= pv(p, ARM_BATT_MIN))) {
-            std::snprintf(buf, sizeof(buf), "battery %.2f V below %.2f V", inp.battery_v,
-                          pv(p, ARM_BATT_MIN));
+            TextBuilder(buf, sizeof(buf)).str("battery ").fixed(inp.battery_v, 2)
+                .str(" V below ").fixed(pv(p, ARM_BATT_MIN), 2).str(" V");
             append(out, out_len, n, buf);
         }
     }
@@ -147,7 +147,8 @@ uint16_t FailsafeMonitor::update(int64_t now, FlightMode mode, int64_t last_imu_
         if (static_cast<double>(now - batt_since_us) >= batt_time_us) {
             flags |= kFsLowBattery;
             if (flying && mode != FlightMode::LAND) {
-                std::snprintf(buf, sizeof(buf), "battery low %.1f V: land", battery_v);
+                TextBuilder(buf, sizeof(buf)).str("battery low ").fixed(battery_v, 1)
+                    .str(" V: land");
                 set(FlightMode::LAND, buf);
             }
         }
@@ -173,8 +174,8 @@ uint16_t FailsafeMonitor::update(int64_t now, FlightMode mode, int64_t last_imu_
         if (tilt_since_us == kNever) tilt_since_us = now;
         if (static_cast<double>(now - tilt_since_us) >= tilt_time_us) {
             flags |= kFsTilt;
-            std::snprintf(buf, sizeof(buf), "tilt %.0f deg beyond limit: kill",
-                          tilt_rad * kRadToDeg);
+            TextBuilder(buf, sizeof(buf)).str("tilt ").fixed(tilt_rad * kRadToDeg, 0)
+                .str(" deg beyond limit: kill");
             set(FlightMode::KILL, buf);
         }
     } else {
@@ -184,7 +185,8 @@ uint16_t FailsafeMonitor::update(int64_t now, FlightMode mode, int64_t last_imu_
     if (stale > imu_timeout_us) {
         flags |= kFsImuStale;
         if (armed) {
-            std::snprintf(buf, sizeof(buf), "IMU stale for %.0f ms: kill", stale / 1e3);
+            TextBuilder(buf, sizeof(buf)).str("IMU stale for ").fixed(stale / 1e3, 0)
+                .str(" ms: kill");
             set(FlightMode::KILL, buf);
         }
     }

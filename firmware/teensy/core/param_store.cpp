@@ -1,8 +1,9 @@
 #include "param_store.h"
 
 #include <cmath>
-#include <cstdio>
 #include <cstring>
+
+#include "fmt.h"
 
 namespace vtvl {
 
@@ -59,7 +60,7 @@ bool ParamStore::set(uint16_t index, float value, bool armed, Reason& why) {
     }
     const ParamDef& d = table_[index];
     if (!std::isfinite(value)) {
-        std::snprintf(msg, sizeof(msg), "%.16s: NaN/inf refused", d.name);
+        TextBuilder(msg, sizeof(msg)).str(d.name, 16).str(": NaN/inf refused");
         why.set(msg);
         return false;
     }
@@ -67,24 +68,25 @@ bool ParamStore::set(uint16_t index, float value, bool armed, Reason& why) {
         float lo, hi;
         integer_limits(d.type, lo, hi);
         if (value != std::floor(value) || value < lo || value > hi) {
-            std::snprintf(msg, sizeof(msg), "%.16s: not a valid integer", d.name);
+            TextBuilder(msg, sizeof(msg)).str(d.name, 16).str(": not a valid integer");
             why.set(msg);
             return false;
         }
     }
     if (value < d.min_value || value > d.max_value) {
-        std::snprintf(msg, sizeof(msg), "%.16s: out of range %g..%g", d.name,
-                      static_cast<double>(d.min_value), static_cast<double>(d.max_value));
+        TextBuilder(msg, sizeof(msg)).str(d.name, 16).str(": out of range ")
+            .general(static_cast<double>(d.min_value)).str("..")
+            .general(static_cast<double>(d.max_value));
         why.set(msg);
         return false;
     }
     if (d.forbid_zero && value == 0.0f) {
-        std::snprintf(msg, sizeof(msg), "%.16s: 0 is not allowed", d.name);
+        TextBuilder(msg, sizeof(msg)).str(d.name, 16).str(": 0 is not allowed");
         why.set(msg);
         return false;
     }
     if (armed && d.locked_when_armed && value != values_[index]) {
-        std::snprintf(msg, sizeof(msg), "%.16s: locked while armed", d.name);
+        TextBuilder(msg, sizeof(msg)).str(d.name, 16).str(": locked while armed");
         why.set(msg);
         return false;
     }

@@ -93,7 +93,7 @@ target_link_libraries(vtvl_replay PRIVATE vtvl_core)
 target_compile_options(vtvl_replay PRIVATE ${WARN})
 
 set(GNC_SOURCES ahrs mekf calibration navigation pid control linkage mixer modes
-    flight_software param_store)
+    flight_software param_store fmt)
 list(TRANSFORM GNC_SOURCES PREPEND "${FW_DIR}/core/")
 list(TRANSFORM GNC_SOURCES APPEND ".cpp")
 add_library(vtvl_gnc_f32 STATIC ${GNC_SOURCES})
