@@ -1,0 +1,124 @@
+"""Soak: a long simulated flight at full speed through a lossy, noisy link (issue 8).
+
+The SIL vehicle hovers for ``--sim-s`` simulated seconds (one hour by default) as fast as
+it runs, its ground link going through the fault proxy with 1 % loss and a 1e-4 bit-error
+rate, the ground station recording the tlog and logging the dashboard to an ``.rrd``
+file, and sending a command every 10 simulated seconds. Reported:
+
+* messages received, commands sent and acknowledged;
+* tlog records written against frames received + sent (nothing lost);
+* ground-station memory (RSS) after warm-up and at the end (target: growth < 10 %);
+* the worst latency from the vehicle packing a VTVL_STATE to the ground station
+  decoding it (wall time, in this one process), and the real-time factor.
+
+Run: ``.venv/bin/python bench/soak.py [--sim-s 3600]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from dataclasses import replace
+from pathlib import Path
+
+from groundstation.dashboard.sim_view import SimSessionView
+from groundstation.link.faults import parse_link_faults
+from groundstation.link.tlog import index_tlog
+from groundstation.sil.runner import RunOptions, run
+from groundstation.sim import scenarios
+
+COMMAND_PERIOD_S = 10.0
+MSG_ID_VTVL_STATE = 42500
+
+
+def rss_mb() -> float:
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024.0
+    return float("nan")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--sim-s", type=float, default=3600.0)
+    ap.add_argument("--faults", default="loss=0.01,ber=1e-4,seed=1")
+    a = ap.parse_args()
+
+    sc = replace(scenarios.get("hover"), duration_s=a.sim_s)
+    state = {"gcs": None, "sent": 0, "acked": 0, "next_cmd_s": 5.0, "rss_warm": None,
+             "worst_ms": 0.0, "sent_wall": {}, "received": 0, "vehicle": None}
+
+    with tempfile.TemporaryDirectory() as tmp:
+        tlog, rrd = Path(tmp) / "soak.tlog", Path(tmp) / "soak.rrd"
+        view = SimSessionView(rrd, viewer=False)
+
+        def on_gcs(conn) -> None:
+            state["gcs"] = conn
+            view.on_gcs(conn)
+
+        def on_poll(vehicle, msgs) -> None:
+            view.on_poll(vehicle, msgs)
+            if state["vehicle"] is None:  # stamp each step's telemetry with its wall time
+                state["vehicle"] = vehicle
+                proto = vehicle.protocol
+                inner = proto.telemetry
+
+                def stamped(now_us, *args):
+                    state["sent_wall"][now_us] = time.perf_counter()
+                    return inner(now_us, *args)
+
+                proto.telemetry = stamped
+            now = time.perf_counter()
+            for m in msgs:
+                if m.get_msgId() == MSG_ID_VTVL_STATE:
+                    t0 = state["sent_wall"].pop(m.time_usec, None)
+                    if t0 is not None:
+                        state["worst_ms"] = max(state["worst_ms"], (now - t0) * 1e3)
+                elif m.get_type() == "COMMAND_ACK" and m.result == 0:
+                    state["acked"] += 1
+            if len(state["sent_wall"]) > 1000:  # stamps of lost messages
+                for k in sorted(state["sent_wall"])[:-500]:
+                    del state["sent_wall"][k]
+            t = vehicle.t_s
+            if t >= state["next_cmd_s"]:
+                gcs = state["gcs"]
+                # alternate the VTVL_STATE rate 50 <-> 25 Hz: a harmless, acknowledged command
+                hz = 25.0 if state["sent"] % 2 == 0 else 50.0
+                gcs.send(gcs.mav.command_long_encode(1, 1, 511, 0, MSG_ID_VTVL_STATE,
+                                                     1e6 / hz, 0, 0, 0, 0, 0))
+                state["sent"] += 1
+                state["next_cmd_s"] = t + COMMAND_PERIOD_S
+            if state["rss_warm"] is None and t >= 60.0:
+                state["rss_warm"] = rss_mb()
+
+        wall0 = time.perf_counter()
+        res = run(sc, RunOptions(seed=1, tlog_path=tlog, link_faults=parse_link_faults(a.faults),
+                                 on_gcs=on_gcs, on_poll=on_poll))
+        wall = time.perf_counter() - wall0
+        rss_end = rss_mb()
+        view.close()
+        stats = res.gcs_stats
+        records = len(index_tlog(tlog, warn=False).time_us)
+        frames = stats["rx_messages"] + stats["tx_messages"]
+        rrd_mb = rrd.stat().st_size / 1e6
+
+    warm = state["rss_warm"] or float("nan")
+    growth = (rss_end - warm) / warm * 100.0
+    print(f"soak: {a.sim_s:.0f} s simulated in {wall:.0f} s wall "
+          f"({a.sim_s / wall:.1f}x real time), link faults {a.faults}")
+    print(f"  messages received {stats['rx_messages']}  bad CRC {stats['bad_crc']}  "
+          f"bad data {stats['bad_data']}")
+    print(f"  commands sent {state['sent']}  acknowledged {state['acked']}")
+    print(f"  tlog records {records} vs frames received+sent {frames} "
+          f"({'nothing lost' if records >= frames else f'{frames - records} LOST'}; "
+          f"the recorder adds link-outage marks)")
+    print(f"  ground-station RSS after warm-up {warm:.0f} MB, at the end {rss_end:.0f} MB "
+          f"({growth:+.1f} %; target < +10 %)  dashboard .rrd {rrd_mb:.0f} MB")
+    print(f"  worst VTVL_STATE latency (pack -> decode, wall) {state['worst_ms']:.1f} ms")
+    print(f"  flight: crashed={res.metrics['crashed']} "
+          f"attitude RMS {res.metrics['attitude_error_rms_deg']:.2f} deg")
+
+
+if __name__ == "__main__":
+    main()
