@@ -192,3 +192,24 @@ def test_row13_bad_gains_keep_the_old_value_echoed_and_reported():
     finally:
         gcs.close()
         served.stop()
+
+
+def test_row19_servo_stuck_ends_in_the_tilt_failsafe_reported():
+    """A stuck pitch servo leaves no pitch authority (no redundancy in this design): the
+    tilt failsafe kills and says so. README "Known limits" lists it."""
+    seen = Seen()
+    res = _fly(scenarios.get("fault-servo"), seen)
+    assert seen.first_text("beyond limit: kill") is not None, seen.texts
+    assert res.vehicle.fs.state.mode == FlightMode.KILL
+
+
+def test_row19_partial_thrust_loss_keeps_flying_degraded():
+    """60 % of the main thrust barely lifts the 2.9 kg vehicle: it sags below the altitude
+    setpoint but stays airborne and upright; no failsafe is designed for this case and
+    none reports it (README "Known limits")."""
+    seen = Seen()
+    res = _fly(scenarios.get("fault-thrust"), seen)
+    assert not res.metrics["crashed"]
+    assert res.vehicle.fs.state.mode == FlightMode.POS_HOLD
+    assert 0.05 < res.metrics["altitude_error_rms_m"] < 1.0     # degraded, not lost
+    assert res.vehicle.sim.truth.alt_m > 0.1 and not res.vehicle.sim.truth.on_ground
