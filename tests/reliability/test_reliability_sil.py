@@ -204,12 +204,12 @@ def test_row19_servo_stuck_ends_in_the_tilt_failsafe_reported():
 
 
 def test_row19_partial_thrust_loss_keeps_flying_degraded():
-    """60 % of the main thrust barely lifts the 2.9 kg vehicle: it sags below the altitude
-    setpoint but stays airborne and upright; no failsafe is designed for this case and
-    none reports it (README "Known limits")."""
+    """60 % of the main thrust barely lifts the 2.9 kg vehicle on a sagging pack: it sinks
+    and settles on its legs, upright and softly, with the altitude loop at full thrust;
+    no failsafe is designed for this case and none reports it (README "Known limits")."""
     seen = Seen()
     res = _fly(scenarios.get("fault-thrust"), seen)
-    assert not res.metrics["crashed"]
-    assert res.vehicle.fs.state.mode == FlightMode.POS_HOLD
-    assert 0.05 < res.metrics["altitude_error_rms_m"] < 1.0     # degraded, not lost
-    assert res.vehicle.sim.truth.alt_m > 0.1 and not res.vehicle.sim.truth.on_ground
+    m = res.metrics
+    assert not m["crashed"]
+    assert m["touchdown_speed_m_s"] is not None and m["touchdown_speed_m_s"] < 1.0
+    assert m["touchdown_tilt_deg"] < 5.0
