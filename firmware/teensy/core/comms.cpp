@@ -21,6 +21,7 @@ Comms::Comms(ByteIO& io, FlightSoftwareApi& fsw, Storage& storage, const CommsCo
     : io_(io), fsw_(fsw), storage_(storage), cfg_(cfg) {
     if (cfg_.channel >= MAVLINK_COMM_NUM_BUFFERS) cfg_.channel = MAVLINK_COMM_NUM_BUFFERS - 1;
     by_channel_[cfg_.channel] = this;
+    pack_ch_ = cfg_.channel;
 }
 
 void Comms::begin(uint64_t now_us) {
@@ -54,6 +55,7 @@ void Comms::poll(uint64_t now_us) {
                     const uint16_t len = mavlink_msg_to_send_buffer(frame, &msg);
                     tap_->on_frame(false, now_us_, frame, len);
                 }
+                if (log_) log_->log_frame(msg, now_us_, LogOrigin::received);
                 handle(msg);
             } else if (r == MAVLINK_FRAMING_BAD_CRC || r == MAVLINK_FRAMING_BAD_SIGNATURE) {
                 if (r == MAVLINK_FRAMING_BAD_SIGNATURE) {
@@ -95,6 +97,11 @@ bool Comms::for_us(uint8_t target_system, uint8_t target_component) const {
 }
 
 void Comms::send(mavlink_message_t& msg) {
+    if (log_pass_) {   // the log's own telemetry pass: into the log, never on the link
+        log_->log_frame(msg, now_us_, LogOrigin::log_pass);
+        return;
+    }
+    if (log_ && !link_telemetry_) log_->log_frame(msg, now_us_, LogOrigin::link);
     uint8_t frame[MAVLINK_MAX_PACKET_LEN];
     const uint16_t len = mavlink_msg_to_send_buffer(frame, &msg);
     io_.write(frame, len);
@@ -117,6 +124,13 @@ void Comms::handle(const mavlink_message_t& msg) {
         case MAVLINK_MSG_ID_DISTANCE_SENSOR: handle_distance_sensor(msg); break;
         case MAVLINK_MSG_ID_VTVL_POWER: handle_power(msg); break;
         case MAVLINK_MSG_ID_VTVL_SETPOINT: handle_setpoint_message(msg); break;
+        case MAVLINK_MSG_ID_FILE_TRANSFER_PROTOCOL:
+        case MAVLINK_MSG_ID_LOG_REQUEST_LIST:
+        case MAVLINK_MSG_ID_LOG_REQUEST_DATA:
+        case MAVLINK_MSG_ID_LOG_ERASE:
+        case MAVLINK_MSG_ID_LOG_REQUEST_END:
+            if (log_) log_->log_handle(msg);  // issue 9: the on-board log's servers
+            break;
         default: break;  // not ours to answer
     }
 }

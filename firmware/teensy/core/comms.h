@@ -53,6 +53,25 @@ struct FrameTap {
     ~FrameTap() = default;
 };
 
+// The on-board log (issue 9, core/onboard_log.h) as Comms sees it. Comms hands it every
+// frame it sends (except the link's own telemetry pass, FTP and LOG_DATA), every frame it
+// receives, the FTP/LOG_* requests, and after each fast-loop step packs the log's own
+// full-rate telemetry pass on the log's channel (log_pass frames).
+enum class LogOrigin : uint8_t { link, log_pass, received };
+
+struct CommsLog {
+    virtual void log_frame(const mavlink_message_t& msg, uint64_t now_us, LogOrigin origin) = 0;
+    virtual bool log_wants_telemetry() = 0;   // recording, or holding the pre-arm ring
+    virtual uint8_t log_channel() const = 0;  // MAVLink channel the log pass packs on
+    virtual void log_step(uint64_t now_us) = 0;   // after each fast-loop step
+    virtual void log_handle(const mavlink_message_t& msg) = 0;   // FTP and LOG_* requests
+    virtual bool log_arm_refusal(Reason& why) = 0;   // true: refuse (why filled)
+    virtual void log_sys_status(uint32_t& present, uint32_t& enabled, uint32_t& health) = 0;
+
+ protected:
+    ~CommsLog() = default;
+};
+
 class Comms {
  public:
     Comms(ByteIO& io, FlightSoftwareApi& fsw, Storage& storage, const CommsConfig& cfg = {});
@@ -72,6 +91,9 @@ class Comms {
     const CommsStats& stats() const { return stats_; }
     MessageIntervals& intervals() { return intervals_; }
     void set_frame_tap(FrameTap* tap) { tap_ = tap; }
+    void set_onboard_log(CommsLog* log) { log_ = log; }
+    // Sends one packed frame on the link (the on-board log's FTP/LOG_* servers).
+    void send_message(mavlink_message_t& msg) { send(msg); }
     const CommsConfig& config() const { return cfg_; }
 
  private:
@@ -111,6 +133,7 @@ class Comms {
     void send_due_telemetry();
     void send_stream(uint32_t msgid, const TelemetrySnapshot& snap);
     void send_highres_imu(const ImuSample& imu);
+    void send_log_telemetry();
 
     ByteIO& io_;
     FlightSoftwareApi& fsw_;
@@ -130,6 +153,16 @@ class Comms {
     uint64_t signing_saved_at_us_ = 0;
     uint64_t signing_clock_us_ = 0;    // vehicle time the timestamp was last advanced to
     FrameTap* tap_ = nullptr;
+    // issue 9: the on-board log and its own telemetry pass (every stream at its produced
+    // rate, packed on the log's channel, never sent on the link)
+    CommsLog* log_ = nullptr;
+    bool log_pass_ = false;          // send() hands frames to the log only
+    bool link_telemetry_ = false;    // the link's telemetry pass: not logged (the log has its own)
+    uint8_t pack_ch_ = 0;            // channel the telemetry packers use now
+    uint64_t log_last_tof_us_ = UINT64_MAX;
+    uint64_t log_last_gnss_us_ = UINT64_MAX;
+    static constexpr size_t kLogStreams = 13;
+    uint64_t log_next_due_us_[kLogStreams] = {};
     uint64_t last_tof_sent_us_ = UINT64_MAX;   // VTVL_TOF / GPS_RAW_INT: fresh samples only
     uint64_t last_gnss_sent_us_ = UINT64_MAX;
 

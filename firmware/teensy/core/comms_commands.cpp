@@ -39,7 +39,13 @@ void Comms::handle_command_long(const mavlink_message_t& msg) {
 CommandResult Comms::run_command(const mavlink_command_long_t& c, Reason& why) {
     switch (c.command) {
         case MAV_CMD_COMPONENT_ARM_DISARM:
-            if (c.param1 == 1.0f) return fsw_.arm(why);
+            if (c.param1 == 1.0f) {
+                // issue 9: LOG_REQUIRED refuses arming before the flight software is asked
+                if (log_ && !fsw_.armed() && log_->log_arm_refusal(why)) {
+                    return CommandResult::temporarily_rejected;
+                }
+                return fsw_.arm(why);
+            }
             if (c.param1 == 0.0f) return fsw_.disarm(c.param2 == kKillMagic, why);
             why.set("arm: param1 must be 0 or 1");
             return CommandResult::denied;

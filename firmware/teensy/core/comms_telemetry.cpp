@@ -53,18 +53,65 @@ void Comms::send_due_telemetry() {
     if (n == 0) return;
     TelemetrySnapshot snap;
     fsw_.telemetry(snap);
+    link_telemetry_ = true;
     for (size_t i = 0; i < n; ++i) send_stream(due[i], snap);
+    link_telemetry_ = false;
 }
 
 void Comms::on_fast_step(const ImuSample& imu) {
-    if (mirror_lossless_) send_highres_imu(imu);
+    if (mirror_lossless_) {
+        link_telemetry_ = true;
+        send_highres_imu(imu);
+        link_telemetry_ = false;
+    }
+    if (log_) {
+        log_->log_step(now_us_);
+        if (log_->log_wants_telemetry()) send_log_telemetry();
+    }
+}
+
+// issue 9: the on-board log's pass, after every fast-loop step: every stream at its
+// produced rate (0: every step / every fresh sample), the standard duplicates at the
+// SIL's default rates (groundstation/onboard_log/onboard.py LOG_INTERVALS_US).
+void Comms::send_log_telemetry() {
+    static constexpr StreamDefault kLog[kLogStreams] = {
+        {MAVLINK_MSG_ID_HIGHRES_IMU, 0},
+        {MAVLINK_MSG_ID_VTVL_TOF, 0},
+        {MAVLINK_MSG_ID_GPS_RAW_INT, 0},
+        {MAVLINK_MSG_ID_VTVL_POWER, 0},
+        {MAVLINK_MSG_ID_VTVL_STATE, 0},
+        {MAVLINK_MSG_ID_VTVL_ACTUATORS, 0},
+        {MAVLINK_MSG_ID_VTVL_CONTROLLER, 0},
+        {MAVLINK_MSG_ID_VTVL_SETPOINT, 0},
+        {MAVLINK_MSG_ID_ATTITUDE_QUATERNION, 100000},
+        {MAVLINK_MSG_ID_LOCAL_POSITION_NED, 100000},
+        {MAVLINK_MSG_ID_SERVO_OUTPUT_RAW, 100000},
+        {MAVLINK_MSG_ID_SYS_STATUS, 1000000},
+        {MAVLINK_MSG_ID_BATTERY_STATUS, 1000000},
+    };
+    TelemetrySnapshot snap;
+    fsw_.telemetry(snap);
+    log_pass_ = true;
+    pack_ch_ = log_->log_channel();
+    for (size_t i = 0; i < kLogStreams; ++i) {
+        uint64_t& next = log_next_due_us_[i];
+        if (kLog[i].interval_us > 0) {
+            if (now_us_ < next && next - now_us_ <= static_cast<uint64_t>(kLog[i].interval_us)) {
+                continue;
+            }
+            next = now_us_ + static_cast<uint64_t>(kLog[i].interval_us);
+        }
+        send_stream(kLog[i].msgid, snap);
+    }
+    pack_ch_ = cfg_.channel;
+    log_pass_ = false;
 }
 
 void Comms::send_highres_imu(const ImuSample& imu) {
     mavlink_message_t msg;
     // Body axes after the sensor-to-body mapping, before any filter (dialect mirror stream).
     const uint16_t fields = 0x003F;  // x/y/z acc + x/y/z gyro
-    mavlink_msg_highres_imu_pack_chan(cfg_.system_id, cfg_.component_id, cfg_.channel, &msg,
+    mavlink_msg_highres_imu_pack_chan(cfg_.system_id, cfg_.component_id, pack_ch_, &msg,
                                       imu.time_us, imu.accel_m_s2[0], imu.accel_m_s2[1],
                                       imu.accel_m_s2[2], imu.gyro_rad_s[0], imu.gyro_rad_s[1],
                                       imu.gyro_rad_s[2], 0, 0, 0, 0, 0, 0, 0, fields, 0);
@@ -73,7 +120,9 @@ void Comms::send_highres_imu(const ImuSample& imu) {
 
 void Comms::send_stream(uint32_t msgid, const TelemetrySnapshot& s) {
     mavlink_message_t msg;
-    const uint8_t sys = cfg_.system_id, comp = cfg_.component_id, ch = cfg_.channel;
+    const uint8_t sys = cfg_.system_id, comp = cfg_.component_id, ch = pack_ch_;
+    uint64_t& last_tof_us = log_pass_ ? log_last_tof_us_ : last_tof_sent_us_;
+    uint64_t& last_gnss_us = log_pass_ ? log_last_gnss_us_ : last_gnss_sent_us_;
     switch (msgid) {
         case MAVLINK_MSG_ID_VTVL_STATE:
             if (!s.has_estimate) return;
@@ -137,7 +186,9 @@ void Comms::send_stream(uint32_t msgid, const TelemetrySnapshot& s) {
             if (s.estimator_flags & VTVL_ESTIMATOR_GNSS_VALID) health |= MAV_SYS_STATUS_SENSOR_GPS;
             const uint16_t mv = s.has_power ? pwm_u16(s.power.voltage_v * 1000.0f) : UINT16_MAX;
             const int16_t ca = s.has_power ? static_cast<int16_t>(s.power.current_a * 100.0f) : -1;
-            mavlink_msg_sys_status_pack_chan(sys, comp, ch, &msg, present, present, health, 0,
+            uint32_t present_bits = present, enabled = present;
+            if (log_) log_->log_sys_status(present_bits, enabled, health);  // issue 9
+            mavlink_msg_sys_status_pack_chan(sys, comp, ch, &msg, present_bits, enabled, health, 0,
                                              mv, ca, -1, 0, 0, 0, 0, 0, 0, 0, 0, 0);
             break;
         }
@@ -171,14 +222,14 @@ void Comms::send_stream(uint32_t msgid, const TelemetrySnapshot& s) {
             return;
         case MAVLINK_MSG_ID_VTVL_TOF:
             // The sample the flight software consumed, once (the SIL's event stream).
-            if (!s.has_tof || s.tof.time_us == last_tof_sent_us_) return;
-            last_tof_sent_us_ = s.tof.time_us;
+            if (!s.has_tof || s.tof.time_us == last_tof_us) return;
+            last_tof_us = s.tof.time_us;
             mavlink_msg_vtvl_tof_pack_chan(sys, comp, ch, &msg, s.tof.time_us, s.tof.range_m,
                                            s.tof.valid ? 1 : 0);
             break;
         case MAVLINK_MSG_ID_GPS_RAW_INT:
-            if (!s.has_gnss || s.gnss.time_us == last_gnss_sent_us_) return;
-            last_gnss_sent_us_ = s.gnss.time_us;
+            if (!s.has_gnss || s.gnss.time_us == last_gnss_us) return;
+            last_gnss_us = s.gnss.time_us;
             mavlink_msg_gps_raw_int_pack_chan(
                 sys, comp, ch, &msg, s.gnss.time_us,
                 s.gnss.fix ? GPS_FIX_TYPE_3D_FIX : GPS_FIX_TYPE_NO_FIX,

@@ -74,7 +74,7 @@ target_include_directories(vtvl_host_tests PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}"
 target_compile_options(vtvl_host_tests PRIVATE ${WARN})
 
 # --- the SITL process -----------------------------------------------------------------
-add_executable(vtvl_sitl sitl_main.cpp udp_io.cpp serial_io.cpp file_storage.cpp)
+add_executable(vtvl_sitl sitl_main.cpp udp_io.cpp serial_io.cpp file_storage.cpp dir_card.cpp)
 target_link_libraries(vtvl_sitl PRIVATE vtvl_core)
 target_compile_options(vtvl_sitl PRIVATE ${WARN})
 

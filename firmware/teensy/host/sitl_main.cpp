@@ -5,6 +5,9 @@
 //   vtvl_sitl --udp-out 127.0.0.1:PORT    send to a fixed address
 //   vtvl_sitl --serial /dev/pts/N [--baud 115200]
 //   options:  --storage FILE (signing key/timestamp; default in RAM)  --link usb|radio
+//             --sd-dir DIR (a directory standing in for the SD card: the on-board log,
+//             FTP and LOG_* download; a DIR that does not exist is a missing card)
+//             --sd-size-mb N (the card's capacity for the logs; default unbounded)
 //
 // Lockstep HIL: each HIL_SENSOR is answered by exactly one HIL_ACTUATOR_CONTROLS stamped
 // with its time_usec (Comms::handle_hil_sensor).
@@ -26,8 +29,10 @@
 #include <cstring>
 
 #include "comms.h"
+#include "dir_card.h"
 #include "gnc_flight_software.h"
 #include "file_storage.h"
+#include "onboard_log.h"
 #include "serial_io.h"
 #include "sitl_clock.h"
 #include "udp_io.h"
@@ -42,7 +47,7 @@ int usage(const char* msg) {
     std::fprintf(stderr,
                  "vtvl_sitl: %s\n"
                  "usage: vtvl_sitl (--udp HOST:PORT | --udp-out HOST:PORT | --serial PATH "
-                 "[--baud N]) [--storage FILE] [--link usb|radio]\n",
+                 "[--baud N]) [--storage FILE] [--link usb|radio] [--sd-dir DIR [--sd-size-mb N]]\n",
                  msg);
     return 2;
 }
@@ -66,6 +71,8 @@ int main(int argc, char** argv) {
     const char* udp_out = nullptr;
     const char* serial = nullptr;
     const char* storage_path = nullptr;
+    const char* sd_dir = nullptr;
+    double sd_size_mb = 0.0;
     long baud = 115200;
     vtvl::CommsConfig cfg;
     for (int i = 1; i < argc; ++i) {
@@ -86,6 +93,11 @@ int main(int argc, char** argv) {
             baud = std::strtol(v, nullptr, 10);
         } else if (std::strcmp(a, "--storage") == 0) {
             storage_path = v;
+        } else if (std::strcmp(a, "--sd-dir") == 0) {
+            sd_dir = v;
+        } else if (std::strcmp(a, "--sd-size-mb") == 0) {
+            sd_size_mb = std::strtod(v, nullptr);
+            if (!(sd_size_mb > 0.0)) return usage("--sd-size-mb must be > 0");
         } else if (std::strcmp(a, "--link") == 0) {
             if (std::strcmp(v, "usb") == 0) {
                 cfg.link = vtvl::LinkKind::usb;
@@ -150,6 +162,16 @@ int main(int argc, char** argv) {
     static vtvl::Comms comms(*io, fsw, storage, cfg);
     vtvl::SitlClock clock;
     comms.begin(clock.now_us());
+    // issue 9: the on-board log on a directory standing in for the SD card
+    static uint8_t log_ring[1024 * 1024 + 64];   // LOG_QUEUE_KB at most 1024
+    static vtvl::DirCard card(sd_dir, static_cast<uint64_t>(sd_size_mb * 1048576.0));
+    static vtvl::OnboardLog onboard_log(comms, fsw, card, log_ring, sizeof(log_ring));
+    if (sd_dir != nullptr) {
+        onboard_log.begin(clock.now_us());
+        std::printf("vtvl_sitl: sd card %s (%s)\n", sd_dir,
+                    vtvl::card_state_text(onboard_log.writer().state()));
+        std::fflush(stdout);
+    }
 
     // The vehicle clock follows the flight software's step time (HIL_SENSOR stamps, and
     // the sample-less steps of an IMU dropout), so heartbeat ages are simulation time.
@@ -164,6 +186,14 @@ int main(int argc, char** argv) {
             clock.on_hil_time(static_cast<uint64_t>(t));
         }
         fsw.service(clock.now_us());
+        if (sd_dir != nullptr) onboard_log.service(clock.now_us());
+    }
+    if (sd_dir != nullptr) {
+        onboard_log.finish(clock.now_us());
+        const vtvl::LogWriter& w = onboard_log.writer();
+        std::printf("vtvl_sitl: log records=%u bytes=%llu dropped=%u files=%u\n",
+                    w.records_written(), static_cast<unsigned long long>(w.bytes_written()),
+                    w.dropped(), w.files_opened());
     }
     const vtvl::CommsStats& s = comms.stats();
     std::printf("vtvl_sitl: stop rx=%u tx=%u hil_in=%u hil_out=%u rejected_sig=%u parse_err=%u\n",

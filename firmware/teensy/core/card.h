@@ -1,0 +1,87 @@
+// The SD card the on-board log lives on (issue 9), as the logger, the FTP server and the
+// LOG_* server need it: one file being written, a few read handles, a directory listing,
+// remove. Implementations: host/dir_card.* (a directory standing in for the card, the
+// SITL's --sd-dir) and teensy/sd_card.h (SdFat on the Teensy 4.1's built-in slot).
+//
+// Paths are card-absolute ("/logs/00001.tlog"); callers never pass ".." (FtpServer
+// refuses such paths before they reach the card). Errors are negative errno values with
+// the POSIX numbers below (newlib and glibc agree on them).
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+
+namespace vtvl {
+
+// Also the value of NAMED_VALUE_INT LOG_STATE (README "On-board logs").
+enum class CardState : uint8_t { ready = 0, missing = 1, full = 2, write_error = 3 };
+
+inline const char* card_state_text(CardState s) {
+    switch (s) {
+        case CardState::ready: return "ready";
+        case CardState::missing: return "card missing";
+        case CardState::full: return "card full";
+        case CardState::write_error: return "card write error";
+    }
+    return "card ?";
+}
+
+namespace card_err {
+constexpr int kNotFound = -2;   // ENOENT
+constexpr int kIo = -5;         // EIO
+constexpr int kBadHandle = -9;  // EBADF
+constexpr int kNoDevice = -19;  // ENODEV: no card
+constexpr int kInvalid = -22;   // EINVAL
+constexpr int kTooMany = -24;   // EMFILE: every read handle in use
+constexpr int kNoSpace = -28;   // ENOSPC
+}  // namespace card_err
+
+struct CardEntry {
+    static constexpr size_t kNameLen = 64;
+    char name[kNameLen] = {0};
+    bool dir = false;
+    uint32_t size = 0;
+    uint32_t mtime_s = 0;   // 0 when the card has no clock
+};
+
+class Card {
+ public:
+    static constexpr int kMaxReaders = 6;   // 4 FTP sessions, a LOG_* transfer, a CRC
+
+    // The card's state now: missing, full (capacity reached), ready. Service task only.
+    virtual CardState probe() = 0;
+    virtual bool present() = 0;
+    // Text of the last failure ("" none), for "log: card write error (...)".
+    virtual const char* last_error() const = 0;
+    // Bytes that may still be written, UINT64_MAX when unbounded.
+    virtual uint64_t room_bytes() = 0;
+    // True while a write would block (SD card busy programming): the writer waits.
+    virtual bool busy() { return false; }
+
+    // The one file being written (the log); 0 or a negative error.
+    virtual int create(const char* path) = 0;          // truncates
+    virtual int append(const uint8_t* data, size_t len) = 0;
+    virtual int flush() = 0;
+    virtual int close_write() = 0;                     // sync, then close
+
+    // Readers: a handle >= 0 and the size now, or a negative error.
+    virtual int open_read(const char* path, uint32_t* size) = 0;
+    // Bytes read (0 at the end) or a negative error.
+    virtual int read(int handle, uint32_t offset, uint8_t* buf, size_t len) = 0;
+    virtual void close_read(int handle) = 0;
+
+    // The index-th entry of dir, in name order: 1 found, 0 past the end, < 0 error
+    // (kNotFound: no such directory).
+    virtual int entry(const char* dir, uint32_t index, CardEntry& out) = 0;
+    // 1 a regular file (size set), 0 not a file / absent.
+    virtual int stat_file(const char* path, uint32_t* size) = 0;
+    virtual int remove(const char* path) = 0;
+    virtual int make_dir(const char* path) = 0;        // 0 also when it exists
+    // Whole small file (LASTLOG.TXT): write replaces it.
+    virtual int write_small(const char* path, const char* text, size_t len) = 0;
+
+ protected:
+    ~Card() = default;
+};
+
+}  // namespace vtvl
