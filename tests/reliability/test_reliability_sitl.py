@@ -4,9 +4,10 @@ The real ``vtvl_sitl`` process (the C++ GNC core) flown by the Python simulator 
 HIL bridge in lockstep, on a loopback UDP link (:mod:`groundstation.hil`): the mirror of
 ``test_reliability_sil.py`` for the other flight software. What the ground station hears
 is collected from the runner's ``on_poll`` hook, stamped with simulation time. Row 19's
-servo stuck and thrust loss have no detection in the design (no servo feedback, no
-thrust monitor): their tests pin what happens today -- nothing reported, POS_HOLD kept --
-so a change of behaviour shows up here. The whole file flies ~60 s of simulated time.
+servo stuck and thrust loss have no detection of their own in the design (no servo
+feedback, no thrust monitor): their tests pin what happens today -- the stuck servo ends
+in the reported tilt kill, the thrust loss in an unreported hard touchdown -- so a change
+of behaviour shows up here. The whole file flies ~70 s of simulated time (~25 s wall).
 
 Row 9's full cut needs the radio cut while the HIL wiring keeps going, but the SITL has
 one link for both (as a board on USB would): :class:`RadioCut` is a UDP relay between
@@ -312,35 +313,28 @@ def test_row19_tof_invalid_lands_and_reports(sitl_exe):
     assert not res.metrics["crashed"]
 
 
-def _truth_pitch_servo_deg(vehicle) -> float:
-    return math.degrees(vehicle.sim.truth.gimbal_pitch_rad)
-
-
-def test_row19_servo_stuck_flies_on_unreported_as_designed(sitl_exe, record_property):
-    """Pitch servo stuck at 5 s. The design has no servo feedback: nothing detects it,
-    no failsafe, no STATUSTEXT; the yaw servo and the roll fans keep the vehicle in
-    POS_HOLD near its altitude, tilt well inside FS_TILT_MAX (the SIL vehicle flies the
-    same way). Asserted as the current behaviour, not as a feature."""
+def test_row19_servo_stuck_ends_in_the_tilt_failsafe_reported(sitl_exe, record_property):
+    """Pitch servo stuck at 5 s: no pitch authority and no servo feedback in this design.
+    Nothing reports the servo itself; the vehicle holds for a while on the yaw servo and
+    the roll fans, then diverges and the tilt failsafe kills and says so (as the SIL
+    vehicle does, README "Known limits")."""
     seen = Seen()
     gimbal: list[float] = []
+    fault_s = scenarios.HOLD_S + 5.0
 
     def on_poll(vehicle, msgs):
         seen.on_poll(vehicle, msgs)
-        if vehicle.t_s > scenarios.HOLD_S + 5.5:
-            gimbal.append(_truth_pitch_servo_deg(vehicle))
+        if vehicle.t_s > fault_s + 0.5:
+            gimbal.append(vehicle.sim.truth.gimbal_pitch_rad)
 
-    res = _fly(sitl_exe, scenarios.get("fault-servo").with_duration(8.0), seen,
-               on_poll=on_poll)
-    fault_s = scenarios.HOLD_S + 5.0
-    m = res.metrics
-    record_property("servo_stuck", {"max_tilt_deg": m["max_tilt_deg"],
-                                    "alt_end_m": res.vehicle.sim.truth.alt_m})
-    assert max(gimbal) - min(gimbal) < 0.01          # the pitch gimbal really is stuck
-    assert not [s for t, s in seen.texts if t > fault_s], seen.texts   # nothing reported
-    assert set(seen.mode_after(fault_s)) == {int(FlightMode.POS_HOLD)}
-    assert m["max_tilt_deg"] < math.degrees(PARAM_BY_NAME["FS_TILT_MAX"].default)
-    assert abs(res.vehicle.sim.truth.alt_m - 1.0) < 0.2
-    assert not m["crashed"]
+    res = _fly(sitl_exe, scenarios.get("fault-servo"), seen, on_poll=on_poll)
+    t_kill = seen.first_text("beyond limit: kill")
+    assert t_kill is not None and t_kill > fault_s, seen.texts
+    record_property("servo_stuck_kill_s", t_kill - fault_s)
+    assert max(gimbal) - min(gimbal) < math.radians(0.01)   # the pitch gimbal is stuck
+    assert not [s for t, s in seen.texts if fault_s < t < t_kill - 1.0], seen.texts
+    assert KILL in seen.mode_after(t_kill)
+    assert res.vehicle.sim.pwm.main_us == pytest.approx(1000.0)
 
 
 def test_row19_thrust_loss_sinks_to_a_hard_touchdown_unreported_as_designed(
