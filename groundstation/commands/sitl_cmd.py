@@ -148,6 +148,8 @@ def sitl(
                                          "vtvl_sitl instead of building (also $VTVL_SITL)."),
     build_dir: Path | None = typer.Option(None, "--build-dir", help="Host build directory "
                                           "(default firmware/teensy/build/host)."),
+    sd_dir: Path | None = typer.Option(None, "--sd-dir", help="A directory standing in "
+                                       "for the SD card: the firmware's on-board log."),
 ) -> None:
     """Build the firmware for the host when needed and fly it on the simulator.
 
@@ -182,7 +184,7 @@ def sitl(
     try:
         result = sitl_mod.run(sc, sitl_mod.SitlOptions(
             seed=seed, speed=speed, tlog_path=tlog, binary=build.sitl,
-            on_poll=view.on_poll if view is not None else None))
+            on_poll=view.on_poll if view is not None else None, sd_dir=sd_dir))
     except sitl_mod.SitlError as exc:
         fail(str(exc))
     except LinkTimeout as exc:

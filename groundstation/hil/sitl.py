@@ -188,6 +188,8 @@ class SitlOptions:
     mirror_lossless: bool = False
     build_log: Callable[[str], None] | None = None
     extra: dict[str, Any] = field(default_factory=dict)
+    #: issue 9: ``--sd-dir``, a directory standing in for the SD card (the on-board log)
+    sd_dir: Path | None = None
 
 
 @dataclass
@@ -213,7 +215,8 @@ def run(scenario: Scenario, options: SitlOptions | None = None) -> SitlResult:
     build = fw.sitl_binary(opt.binary, build_dir=opt.build_dir,
                            generated_dir=opt.generated_dir, log=opt.build_log)
     clock = SimClock(0.0)
-    with SitlProcess(build.sitl) as proc:
+    extra_args = ["--sd-dir", str(opt.sd_dir)] if opt.sd_dir is not None else []
+    with SitlProcess(build.sitl, extra_args=extra_args) as proc:
         conn = Connection(proc.url, clock=clock)
         try:
             res = fly(scenario, conn, clock, flight_software="sitl", seed=opt.seed,

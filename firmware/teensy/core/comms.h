@@ -161,6 +161,7 @@ class Comms {
     uint8_t pack_ch_ = 0;            // channel the telemetry packers use now
     uint64_t log_last_tof_us_ = UINT64_MAX;
     uint64_t log_last_gnss_us_ = UINT64_MAX;
+    uint64_t log_last_power_us_ = UINT64_MAX;
     static constexpr size_t kLogStreams = 13;
     uint64_t log_next_due_us_[kLogStreams] = {};
     uint64_t last_tof_sent_us_ = UINT64_MAX;   // VTVL_TOF / GPS_RAW_INT: fresh samples only

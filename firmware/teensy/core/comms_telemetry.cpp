@@ -206,6 +206,10 @@ void Comms::send_stream(uint32_t msgid, const TelemetrySnapshot& s) {
         }
         case MAVLINK_MSG_ID_VTVL_POWER:
             if (!s.has_power) return;
+            if (log_pass_) {   // the log: each consumed sample once
+                if (s.power.time_us == log_last_power_us_) return;
+                log_last_power_us_ = s.power.time_us;
+            }
             mavlink_msg_vtvl_power_pack_chan(sys, comp, ch, &msg, s.power.time_us,
                                              s.power.voltage_v, s.power.current_a);
             break;
