@@ -14,9 +14,11 @@
 #include "eeprom_storage.h"
 #include "mpu9250.h"
 #include "nmea.h"
+#include "onboard_log.h"
 #include "pins.h"
 #include "pwm_out.h"
 #include "sbus.h"
+#include "sd_card.h"
 #include "teensy_spi.h"
 #include "tof.h"
 #include "usb_serial_io.h"
@@ -36,6 +38,24 @@ PwmOut pwm_out;
 Tof tof;
 vtvl::NmeaParser nmea;
 vtvl::SbusDecoder sbus;
+
+// issue 9: the on-board log on the built-in SD slot. The ring (LOG_QUEUE_KB at most
+// 256 KiB here) lives in the OCRAM (DMAMEM), off the tightly coupled RAM the loop uses.
+#ifndef DMAMEM
+#define DMAMEM
+#endif
+DMAMEM uint8_t log_ring[256 * 1024 + 64];
+TeensySdCard sd_card;
+size_t usb_tx_room() { return static_cast<size_t>(Serial.availableForWrite()); }
+vtvl::OnboardLogConfig log_config() {
+    vtvl::OnboardLogConfig c;
+    c.write_budget_bytes = 4096;        // per pass, and only while the card is not busy
+    c.crc_bytes_per_service = 4096;
+    c.packets_per_service = 4;
+    c.tx_room = &usb_tx_room;           // FTP/LOG_DATA paced on the free USB buffer
+    return c;
+}
+vtvl::OnboardLog onboard_log(comms, fsw, sd_card, log_ring, sizeof(log_ring), log_config());
 
 uint64_t last_fast_us = 0;
 uint32_t last_micros = 0;
@@ -77,6 +97,8 @@ void setup() {
     imu_ok = imu.begin() == vtvl::Mpu9250::Status::ok;
     if (!imu_ok) comms.statustext(MAV_SEVERITY_CRITICAL, "IMU: MPU-9250 not found (WHO_AM_I)");
     if (!tof.begin()) comms.statustext(MAV_SEVERITY_ERROR, "ToF: VL53L0X init failed");
+    sd_card.begin();
+    onboard_log.begin(now_us());
     last_fast_us = now_us();
 }
 
@@ -105,4 +127,5 @@ void loop() {
     service_gnss(now);
     service_sbus();
     comms.poll(now);
+    onboard_log.service(now_us());   // the background task: card writes, FTP/LOG_*, status
 }
