@@ -23,7 +23,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -164,7 +164,7 @@ class HilVehicle:
         self.bridge = HilBridge(conn, self.sim, answer_timeout_s=answer_timeout_s,
                                 on_message=on_msg)
         self.release_us = int(round(scenario.release_s * 1e6))
-        self._held_body = replace(self.sim.body) if scenario.start == "hover" else None
+        self._airborne_start = scenario.start == "hover"
         events = sorted(((int(round((e.t_s + scenario.release_s) * 1e6)), i, e)
                          for i, e in enumerate(scenario.events)), key=lambda x: x[:2])
         if scenario.start == "hover":
@@ -197,7 +197,7 @@ class HilVehicle:
 
     @property
     def held(self) -> bool:
-        return self._held_body is not None and self.sim.t_us < self.release_us
+        return self._airborne_start and self.sim.t_us < self.release_us
 
     @property
     def event_log(self) -> list[EventRecord]:
@@ -212,10 +212,11 @@ class HilVehicle:
     def step(self) -> None:
         """One fast period: physics, events as commands, sensors out, answer in."""
         sim = self.sim
+        # on the stand until release: its reaction holds the body and the accelerometer
+        # reads the support, not the thrust (Simulator.held)
+        sim.held = self.held
         now = self.bridge.advance()
         held = self.held
-        if held:
-            sim.body = replace(self._held_body)  # on the stand: truth stays at the trim point
         # a link-drop fault silences the ground station (heartbeats, commands); the HIL
         # wiring (sensors in, PWM out) is not the radio and keeps going
         dropped = sim.link_dropped

@@ -19,45 +19,53 @@ is numpy over whole arrays, off the hot loop.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from array import array
+from dataclasses import dataclass
 
 import numpy as np
 
 from groundstation.gnc_mirror import quat
 
+#: columns of a :class:`FlightTrace` and how many numbers each holds per sample
+TRACE_COLUMNS = {"t_s": 1, "q": 4, "q_sp": 4, "pos_enu_m": 3, "vel_enu_m_s": 3, "alt_m": 1,
+                 "alt_sp_m": 1, "hold_en_m": 2, "tvc_saturated": 1, "on_ground": 1,
+                 "tipped_over": 1}
 
-@dataclass
+
 class FlightTrace:
-    """Time series the runner records; append with :meth:`add`, then :meth:`arrays`."""
+    """Time series the runner records; append with :meth:`add`, then :meth:`arrays`.
 
-    t_s: list[float] = field(default_factory=list)
-    q: list[tuple[float, float, float, float]] = field(default_factory=list)
-    q_sp: list[tuple[float, float, float, float]] = field(default_factory=list)
-    pos_enu_m: list[tuple[float, float, float]] = field(default_factory=list)
-    vel_enu_m_s: list[tuple[float, float, float]] = field(default_factory=list)
-    alt_m: list[float] = field(default_factory=list)
-    alt_sp_m: list[float] = field(default_factory=list)
-    hold_en_m: list[tuple[float, float]] = field(default_factory=list)
-    tvc_saturated: list[bool] = field(default_factory=list)
-    on_ground: list[bool] = field(default_factory=list)
-    tipped_over: list[bool] = field(default_factory=list)
+    Stored as flat ``array('d')`` columns (22 doubles a sample), not lists of tuples: an
+    hour-long soak at 100 Hz keeps ~60 MB instead of ~250 MB.
+    """
+
+    def __init__(self) -> None:
+        self._cols = {name: array("d") for name in TRACE_COLUMNS}
+
+    def __len__(self) -> int:
+        return len(self._cols["t_s"])
 
     def add(self, t_s, q, q_sp, pos_enu_m, vel_enu_m_s, alt_m, alt_sp_m, hold_en_m,
             tvc_saturated, on_ground, tipped_over) -> None:
-        self.t_s.append(t_s)
-        self.q.append(q)
-        self.q_sp.append(q_sp)
-        self.pos_enu_m.append(pos_enu_m)
-        self.vel_enu_m_s.append(vel_enu_m_s)
-        self.alt_m.append(alt_m)
-        self.alt_sp_m.append(alt_sp_m)
-        self.hold_en_m.append(hold_en_m)
-        self.tvc_saturated.append(tvc_saturated)
-        self.on_ground.append(on_ground)
-        self.tipped_over.append(tipped_over)
+        c = self._cols
+        c["t_s"].append(t_s)
+        c["q"].extend(q)
+        c["q_sp"].extend(q_sp)
+        c["pos_enu_m"].extend(pos_enu_m)
+        c["vel_enu_m_s"].extend(vel_enu_m_s)
+        c["alt_m"].append(alt_m)
+        c["alt_sp_m"].append(alt_sp_m)
+        c["hold_en_m"].extend(hold_en_m)
+        c["tvc_saturated"].append(float(tvc_saturated))
+        c["on_ground"].append(float(on_ground))
+        c["tipped_over"].append(float(tipped_over))
 
     def arrays(self) -> dict[str, np.ndarray]:
-        return {k: np.asarray(v, dtype=float) for k, v in self.__dict__.items()}
+        out = {}
+        for name, width in TRACE_COLUMNS.items():
+            a = np.frombuffer(self._cols[name], dtype=float).copy()  # never a live view:
+            out[name] = a.reshape(-1, width) if width > 1 else a    # the trace grows on
+        return out
 
 
 @dataclass(frozen=True)
