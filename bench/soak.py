@@ -27,6 +27,7 @@ from groundstation.link.faults import parse_link_faults
 from groundstation.link.tlog import index_tlog
 from groundstation.sil.runner import RunOptions, run
 from groundstation.sim import scenarios
+from groundstation.vehicle import DEFAULT_VEHICLE
 
 COMMAND_PERIOD_S = 10.0
 MSG_ID_VTVL_STATE = 42500
@@ -93,8 +94,11 @@ def main() -> None:
                 state["rss_warm"] = rss_mb()
 
         wall0 = time.perf_counter()
+        # one 2200 mAh pack lasts ~3 min of hover: the soak's simulated pack is 40x larger
+        # so the hour is flown, not cut short by the low-battery failsafe
+        plant = replace(DEFAULT_VEHICLE, battery_capacity_mah=40 * 2200.0)
         res = run(sc, RunOptions(seed=1, tlog_path=tlog, link_faults=parse_link_faults(a.faults),
-                                 on_gcs=on_gcs, on_poll=on_poll))
+                                 on_gcs=on_gcs, on_poll=on_poll), plant=plant)
         wall = time.perf_counter() - wall0
         rss_end = rss_mb()
         view.close()
