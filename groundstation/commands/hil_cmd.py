@@ -6,6 +6,7 @@ from pathlib import Path
 
 import typer
 
+from groundstation.commands import flight_options as FO
 from groundstation.commands.errors import EXIT_TIMEOUT, fail
 
 hil_app = typer.Typer(no_args_is_help=False, invoke_without_command=True,
@@ -21,11 +22,10 @@ def hil(
                                 "(serial:PATH[:BAUD]; any transport URL works)."),
     scenario: str = typer.Option("hover", "--scenario", "-s",
                                  help="Built-in scenario name or a TOML scenario file."),
-    duration: float | None = typer.Option(None, "--duration", help="Override the scenario's "
-                                          "duration [s]."),
-    seed: int = typer.Option(0, "--seed", help="Random seed (same seed, same flight)."),
+    duration: float | None = FO.DURATION,
+    seed: int = FO.SEED,
     headless: bool = typer.Option(False, "--headless", help="No dashboard."),
-    as_json: bool = typer.Option(False, "--json", help="Print the metrics as JSON."),
+    as_json: bool = FO.JSON,
     tlog: Path | None = typer.Option(None, "--tlog", help="Where to record the tlog."),
     save: Path | None = typer.Option(None, "--save", metavar="FILE.rrd",
                                      help="Also write the dashboard recording (.rrd)."),

@@ -8,10 +8,10 @@ from pathlib import Path
 
 import typer
 
+from groundstation.commands import flight_options as FO
 from groundstation.commands.errors import fail
 
-sim_app = typer.Typer(no_args_is_help=False, invoke_without_command=True,
-                      help="Fly the SIL vehicle on the built-in simulator.")
+sim_app = typer.Typer(no_args_is_help=False, invoke_without_command=True)
 
 _KEY_ORDER = ("flight_software", "scenario", "seed", "attitude_error_rms_deg",
               "attitude_error_max_deg", "altitude_error_rms_m", "position_drift_m",
@@ -69,19 +69,13 @@ def print_metrics(m: dict, as_json: bool) -> None:
 @sim_app.callback()
 def sim(
     ctx: typer.Context,
-    scenario: str = typer.Option("takeoff-hover-land", "--scenario", "-s",
-                                 help="Built-in scenario name or a TOML scenario file."),
-    duration: float | None = typer.Option(None, "--duration", help="Override the scenario's "
-                                          "duration [s]."),
-    seed: int = typer.Option(0, "--seed", help="Random seed (same seed, same flight)."),
-    headless: bool = typer.Option(False, "--headless", help="No dashboard: fly, record, "
-                                  "print the metrics."),
-    as_json: bool = typer.Option(False, "--json", help="Print the metrics as JSON."),
-    tlog: Path | None = typer.Option(None, "--tlog", help="Where to record the ground "
-                                     "station's tlog."),
-    speed: float | None = typer.Option(None, "--speed", help="Pace at X times real time "
-                                       "(default: real time with the dashboard, as fast as "
-                                       "possible headless)."),
+    scenario: str = FO.SCENARIO,
+    duration: float | None = FO.DURATION,
+    seed: int = FO.SEED,
+    headless: bool = FO.HEADLESS,
+    as_json: bool = FO.JSON,
+    tlog: Path | None = FO.TLOG,
+    speed: float | None = FO.SPEED,
     param_set: str | None = typer.Option(None, "--param-set", help="Named parameter set "
                                          "(default, paper)."),
     param_file: Path | None = typer.Option(None, "--params", help="Parameter file to apply "

@@ -16,6 +16,7 @@ from typing import Any
 
 import typer
 
+from groundstation.commands import flight_options as FO
 from groundstation.commands.errors import EXIT_TIMEOUT, fail
 
 sitl_app = typer.Typer(no_args_is_help=False, invoke_without_command=True,
@@ -129,21 +130,14 @@ def build_progress(quiet: bool) -> Callable[[str], None] | None:
 @sitl_app.callback()
 def sitl(
     ctx: typer.Context,
-    scenario: str = typer.Option("takeoff-hover-land", "--scenario", "-s",
-                                 help="Built-in scenario name or a TOML scenario file."),
-    duration: float | None = typer.Option(None, "--duration", help="Override the scenario's "
-                                          "duration [s]."),
-    seed: int = typer.Option(0, "--seed", help="Random seed (same seed, same flight)."),
-    headless: bool = typer.Option(False, "--headless", help="No dashboard: fly, record, "
-                                  "print the metrics."),
-    as_json: bool = typer.Option(False, "--json", help="Print the metrics as JSON."),
-    tlog: Path | None = typer.Option(None, "--tlog", help="Where to record the ground "
-                                     "station's tlog."),
-    save: Path | None = typer.Option(None, "--save", metavar="FILE.rrd", help="Also write "
-                                     "the dashboard recording (.rrd)."),
-    speed: float | None = typer.Option(None, "--speed", help="Pace at X times real time "
-                                       "(default: real time with the dashboard, as fast as "
-                                       "the lockstep allows headless)."),
+    scenario: str = FO.SCENARIO,
+    duration: float | None = FO.DURATION,
+    seed: int = FO.SEED,
+    headless: bool = FO.HEADLESS,
+    as_json: bool = FO.JSON,
+    tlog: Path | None = FO.TLOG,
+    save: Path | None = FO.SAVE,
+    speed: float | None = FO.SPEED,
     firmware: Path | None = typer.Option(None, "--firmware", help="Run this prebuilt "
                                          "vtvl_sitl instead of building (also $VTVL_SITL)."),
     build_dir: Path | None = typer.Option(None, "--build-dir", help="Host build directory "
