@@ -20,7 +20,6 @@ metrics, with ``flight_software`` set by the caller (``"sitl"`` or ``"hil"``).
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -28,7 +27,6 @@ from pathlib import Path
 from typing import Any
 
 from groundstation.gnc_mirror.enums import FlightMode, SetpointMask
-from groundstation.gnc_mirror.quat import from_display_angles
 from groundstation.link import commands as cmds
 from groundstation.link.clock import SimClock
 from groundstation.link.connection import Connection
@@ -36,7 +34,7 @@ from groundstation.link.errors import LinkTimeout
 from groundstation.link.tlog import TlogWriter
 from groundstation.sil.vehicle import TRACE_EVERY_STEPS, sim_config
 from groundstation.sim import metrics as sim_metrics
-from groundstation.sim.metrics import FlightTrace
+from groundstation.sim.flight_plan import FlightPlan, setpoint_mask
 from groundstation.sim.scenarios import Event, Scenario
 from groundstation.sim.simulator import Effects, Simulator
 from groundstation.vehicle import DEFAULT_VEHICLE, VehicleDescription
@@ -163,28 +161,11 @@ class HilVehicle:
 
         self.bridge = HilBridge(conn, self.sim, answer_timeout_s=answer_timeout_s,
                                 on_message=on_msg)
-        self.release_us = int(round(scenario.release_s * 1e6))
-        self._airborne_start = scenario.start == "hover"
-        events = sorted(((int(round((e.t_s + scenario.release_s) * 1e6)), i, e)
-                         for i, e in enumerate(scenario.events)), key=lambda x: x[:2])
-        if scenario.start == "hover":
-            r = self.release_us
-            events = [(r, -3, Event(0.0, "arm")),
-                      (r, -2, Event(0.0, "mode", mode=scenario.mode)),
-                      (r, -1, Event(0.0, "setpoint", setpoint={"alt_m": scenario.alt_m}))
-                      ] + events
-        # the rest calibration before every flight, as the SIL vehicle does
-        events.insert(0, (0, -10, Event(0.0, "calibrate")))
-        self._events = events
-        self._next_event = 0
-        self.cmd = {"roll_deg": 0.0, "pitch_deg": 0.0, "yaw_deg": 0.0,
-                    "alt_m": scenario.alt_m if scenario.start == "hover" else 0.0,
-                    "east_m": 0.0, "north_m": 0.0}
-        self.trace = FlightTrace()
+        self.plan = FlightPlan(scenario, vehicle)
+        self.release_us = self.plan.release_us
         self.steps = 0
         self.skipped_events: list[tuple[float, str]] = []   # not sent: link dropped
         self._heartbeat_hz = conn.heartbeat_hz
-        self._tvc_limit_rad = math.radians(vehicle.tvc_limit_deg) - math.radians(0.05)
 
     # ------------------------------------------------------------------ time
     @property
@@ -197,7 +178,11 @@ class HilVehicle:
 
     @property
     def held(self) -> bool:
-        return self._airborne_start and self.sim.t_us < self.release_us
+        return self.plan.held(self.sim.t_us)
+
+    @property
+    def trace(self):
+        return self.plan.trace
 
     @property
     def event_log(self) -> list[EventRecord]:
@@ -228,15 +213,10 @@ class HilVehicle:
         bridge.receive(stamp, apply=not held)
         self.steps += 1
         if self.steps % TRACE_EVERY_STEPS == 0 and not held:
-            self._record()
+            self.plan.record(self.sim.truth)
 
     def _apply_events(self, now_us: int, dropped: bool) -> None:
-        evs = self._events
-        while self._next_event < len(evs) and evs[self._next_event][0] <= now_us:
-            event = evs[self._next_event][2]
-            self._next_event += 1
-            if event.action == "setpoint":
-                self.cmd.update({k: v for k, v in event.setpoint.items() if k in self.cmd})
+        for event in self.plan.due(now_us):
             if dropped:
                 self.skipped_events.append((now_us * 1e-6, event.action))
                 continue
@@ -258,35 +238,13 @@ class HilVehicle:
                    float(cmds.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), float(int(_MODES[event.mode])))
         elif a == "setpoint":
             sp = event.setpoint
-            mask = 0
-            if any(k in sp for k in ("roll_deg", "pitch_deg", "yaw_deg")):
-                mask |= SetpointMask.ATTITUDE_EULER
-            if "alt_m" in sp:
-                mask |= SetpointMask.ALTITUDE
-            if "east_m" in sp or "north_m" in sp:
-                mask |= SetpointMask.POSITION
-            if "throttle" in sp:
-                mask |= SetpointMask.THROTTLE
-            c = self.cmd
+            mask = setpoint_mask(sp)
+            c = self.plan.cmd
             p7 = c["alt_m"] if mask & SetpointMask.ALTITUDE else float(sp.get("throttle", 0.0))
-            g.send(t_s, a, cmds.MAV_CMD_VTVL_SETPOINT, float(int(mask)),
-                   math.radians(c["roll_deg"]), math.radians(c["pitch_deg"]),
-                   math.radians(c["yaw_deg"]), c["east_m"], c["north_m"], p7)
+            g.send(t_s, a, cmds.MAV_CMD_VTVL_SETPOINT, float(mask),
+                   *self.plan.commanded_display_rad(), c["east_m"], c["north_m"], p7)
         else:  # pragma: no cover - scenarios validate their actions
             raise ValueError(f"unknown scenario action {a!r}")
-
-    def _record(self) -> None:
-        tr = self.sim.truth
-        c = self.cmd
-        q_sp = from_display_angles(math.radians(c["roll_deg"]), math.radians(c["pitch_deg"]),
-                                   math.radians(c["yaw_deg"]))
-        lim = self._tvc_limit_rad
-        self.trace.add(
-            tr.t_s - self.release_us * 1e-6, tr.q, q_sp, tr.pos_enu_m, tr.vel_enu_m_s,
-            tr.alt_m, c["alt_m"], (c["east_m"], c["north_m"]),
-            abs(tr.gimbal_pitch_rad) >= lim or abs(tr.gimbal_yaw_rad) >= lim,
-            tr.on_ground, tr.tipped_over)
-
 
 @dataclass
 class FlightResult:

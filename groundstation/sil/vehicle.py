@@ -18,14 +18,14 @@ import math
 from dataclasses import replace
 from typing import Any
 
-from groundstation.gnc_mirror.enums import FlightMode, SetpointMask
+from groundstation.gnc_mirror.enums import FlightMode
 from groundstation.gnc_mirror.flight_software import FlightSoftware, Setpoint
 from groundstation.gnc_mirror.params import ParamTable
 from groundstation.gnc_mirror.quat import from_display_angles
 from groundstation.link.connection import Connection
 from groundstation.sim.aero import WindConfig
-from groundstation.sim.metrics import FlightTrace
-from groundstation.sim.scenarios import Event, Scenario
+from groundstation.sim.flight_plan import FlightPlan, setpoint_mask
+from groundstation.sim.scenarios import Scenario
 from groundstation.sim.simulator import Effects, InitialState, SimConfig, Simulator
 from groundstation.vehicle import DEFAULT_VEHICLE, VehicleDescription
 
@@ -94,29 +94,11 @@ class SilVehicle:
             from groundstation.onboard_log.onboard import OnboardLog
 
             self.onboard_log = OnboardLog(self.protocol, sd_card)
-        self.release_us = int(round(scenario.release_s * 1e6))
-        self._airborne_start = scenario.start == "hover"
-        self.sim.held = self._airborne_start
-        self._events = sorted(((int(round((e.t_s + scenario.release_s) * 1e6)), i, e)
-                               for i, e in enumerate(scenario.events)), key=lambda x: x[:2])
-        if scenario.start == "hover":
-            r = self.release_us
-            self._events = [(r, -3, Event(0.0, "arm")),
-                            (r, -2, Event(0.0, "mode", mode=scenario.mode)),
-                            (r, -1, Event(0.0, "setpoint", setpoint={"alt_m": scenario.alt_m}))
-                            ] + self._events
-        # every flight starts with the rest calibration (gyro bias), as a user would run
-        # `vtvl calibrate` on the pad; arming waits for it (pre-arm checks)
-        self._events.insert(0, (0, -10, Event(0.0, "calibrate")))
-        self._next_event = 0
-        # the scenario's commanded setpoint, for truth-vs-setpoint metrics
-        self.cmd = {"roll_deg": 0.0, "pitch_deg": 0.0, "yaw_deg": 0.0,
-                    "alt_m": scenario.alt_m if scenario.start == "hover" else 0.0,
-                    "east_m": 0.0, "north_m": 0.0}
-        self.trace = FlightTrace()
+        self.plan = FlightPlan(scenario, vehicle)
+        self.release_us = self.plan.release_us
+        self.sim.held = self.plan.airborne_start
         self.steps = 0
         self.event_log: list[tuple[float, str, bool, str]] = []
-        self._tvc_limit_rad = math.radians(vehicle.tvc_limit_deg) - math.radians(0.05)
 
     # ------------------------------------------------------------------ time
     @property
@@ -129,7 +111,11 @@ class SilVehicle:
 
     @property
     def held(self) -> bool:
-        return self._airborne_start and self.sim.t_us < self.release_us
+        return self.plan.held(self.sim.t_us)
+
+    @property
+    def trace(self):
+        return self.plan.trace
 
     # ------------------------------------------------------------------ the loop
     def step(self) -> None:
@@ -160,7 +146,7 @@ class SilVehicle:
             fs.pop_events()
         self.steps += 1
         if self.steps % TRACE_EVERY_STEPS == 0 and not self.held:
-            self._record()
+            self.plan.record(self.sim.truth)
 
     def run_until(self, t_s: float) -> None:
         end_us = int(round(t_s * 1e6))
@@ -169,10 +155,7 @@ class SilVehicle:
 
     # ------------------------------------------------------------------ scenario events
     def _apply_events(self, now_us: int) -> None:
-        evs = self._events
-        while self._next_event < len(evs) and evs[self._next_event][0] <= now_us:
-            event = evs[self._next_event][2]
-            self._next_event += 1
+        for event in self.plan.due(now_us):
             ok, reason = self._apply(event)
             self.event_log.append((now_us * 1e-6, event.action, ok, reason))
 
@@ -192,36 +175,12 @@ class SilVehicle:
             return (True, "killed")
         if event.action == "mode":
             return fs.set_mode(_MODES[event.mode])
-        sp = dict(event.setpoint)
-        self.cmd.update({k: v for k, v in sp.items() if k in self.cmd})
-        mask = 0
-        if any(k in sp for k in ("roll_deg", "pitch_deg", "yaw_deg")):
-            mask |= SetpointMask.ATTITUDE_EULER
-        if "alt_m" in sp:
-            mask |= SetpointMask.ALTITUDE
-        if "east_m" in sp or "north_m" in sp:
-            mask |= SetpointMask.POSITION
-        if "throttle" in sp:
-            mask |= SetpointMask.THROTTLE
-        c = self.cmd
+        c = self.plan.cmd
+        roll, pitch, yaw = self.plan.commanded_display_rad()
         fs.set_setpoint(Setpoint.from_display(
-            math.radians(c["roll_deg"]), math.radians(c["pitch_deg"]),
-            math.radians(c["yaw_deg"]), alt_m=c["alt_m"], east_m=c["east_m"],
-            north_m=c["north_m"], throttle=float(sp.get("throttle", 0.0)), mask=int(mask)))
+            roll, pitch, yaw, alt_m=c["alt_m"], east_m=c["east_m"], north_m=c["north_m"],
+            throttle=float(event.setpoint.get("throttle", 0.0)),
+            mask=setpoint_mask(event.setpoint)))
         return (True, "setpoint")
-
-    # ------------------------------------------------------------------ metrics trace
-    def _record(self) -> None:
-        tr = self.sim.truth
-        c = self.cmd
-        q_sp = from_display_angles(math.radians(c["roll_deg"]), math.radians(c["pitch_deg"]),
-                                   math.radians(c["yaw_deg"]))
-        lim = self._tvc_limit_rad
-        self.trace.add(
-            tr.t_s - self.release_us * 1e-6, tr.q, q_sp, tr.pos_enu_m, tr.vel_enu_m_s,
-            tr.alt_m, c["alt_m"], (c["east_m"], c["north_m"]),
-            abs(tr.gimbal_pitch_rad) >= lim or abs(tr.gimbal_yaw_rad) >= lim,
-            tr.on_ground, tr.tipped_over)
-
 
 __all__ = ["SilVehicle", "sim_config", "FAST_PERIOD_US"]
