@@ -83,8 +83,7 @@ def _texts_of(fly) -> list[str]:
 def test_sitl_texts_with_numbers_equal_the_sil_vehicles(firmware_build):
     """Same scenario and seed: the rest calibration's gyro bias (3 decimals, signs) and
     the low-battery refusal's volts (2 decimals) are the mirror's, character for
-    character (the firmware's STATUSTEXT is one 50-character message; the SIL vehicle
-    chunks longer texts)."""
+    character, whole: both chunk texts longer than one 50-character STATUSTEXT."""
     sc = replace(scenarios.get("takeoff-hover-land"), duration_s=2.0, battery_soc=0.0,
                  events=(Event(1.5, "arm"),))
     keys = ("calibration done: gyro bias (", "arming refused: battery ")
@@ -96,4 +95,5 @@ def test_sitl_texts_with_numbers_equal_the_sil_vehicles(firmware_build):
         sitl_t = next((t for t in sitl_texts if key in t), None)
         assert sil_t is not None and sitl_t is not None, (sil_texts, sitl_texts)
         assert re.search(r"\d\.\d", sitl_t), sitl_t           # the numbers are there
-        assert sitl_t == sil_t[:STATUSTEXT_LEN], (sitl_t, sil_t)
+        assert sitl_t == sil_t, (sitl_t, sil_t)
+    assert any(len(t) > STATUSTEXT_LEN for t in sitl_texts)  # a chunked one came through

@@ -259,14 +259,28 @@ void Comms::handle_setpoint_message(const mavlink_message_t& msg) {
 }
 
 void Comms::flush_statustext() {
+    // MAVLink 2 chunking: a text over 50 chars goes as chunks with one non-zero id and
+    // chunk_seq 0, 1, ...; a final chunk shorter than 50 (empty if need be) ends it
+    constexpr size_t kChunk = 50;
     StatusTextQueue::Entry e;
     while (statustext_.pop(e)) {
-        char text[51];  // the packer copies 50 chars: zero-padded, NUL only if shorter
-        copy_text(text, sizeof(text), e.text);
-        mavlink_message_t msg;
-        mavlink_msg_statustext_pack_chan(cfg_.system_id, cfg_.component_id, cfg_.channel,
-                                         &msg, e.severity, text, 0, 0);
-        send(msg);
+        size_t len = 0;
+        while (len < sizeof(e.text) && e.text[len] != '\0') ++len;
+        uint16_t id = 0;
+        if (len > kChunk) {
+            text_id_ = static_cast<uint16_t>(text_id_ % 65535u + 1u);
+            id = text_id_;
+        }
+        for (size_t off = 0, seq = 0;; off += kChunk, ++seq) {
+            char text[kChunk + 1];  // the packer copies 50 chars: zero-padded
+            copy_text(text, sizeof(text), off < len ? e.text + off : "");
+            mavlink_message_t msg;
+            mavlink_msg_statustext_pack_chan(cfg_.system_id, cfg_.component_id, cfg_.channel,
+                                             &msg, e.severity, text, id,
+                                             static_cast<uint8_t>(seq));
+            send(msg);
+            if (id == 0 || len - off < kChunk) break;
+        }
     }
 }
 

@@ -148,6 +148,7 @@ class Comms {
     bool mirror_lossless_ = false;
     MessageIntervals intervals_;
     StatusTextQueue statustext_;
+    uint16_t text_id_ = 0;  // id of the last chunked STATUSTEXT (never 0)
     CommsStats stats_;
     mavlink_signing_t signing_{};
     uint64_t signing_saved_at_us_ = 0;

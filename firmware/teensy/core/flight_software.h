@@ -46,7 +46,7 @@ enum Severity : uint8_t { kEmergency = 0, kAlert, kCritical, kError, kWarning, k
 struct StatusText {
     int64_t time_us = 0;
     uint8_t severity = kInfo;
-    char text[51] = {0};
+    char text[kStatusTextMax + 1] = {0};
 };
 
 struct FlightState {

@@ -24,7 +24,7 @@ enum class CommandResult : uint8_t {
 
 // Why a command or a parameter change was refused; Comms sends it as STATUSTEXT.
 struct Reason {
-    char text[51] = {0};  // STATUSTEXT carries 50 chars
+    char text[kStatusTextMax + 1] = {0};  // chunked over STATUSTEXT when > 50 chars
     void set(const char* s) { copy_text(text, sizeof(text), s); }
     bool empty() const { return text[0] == '\0'; }
 };

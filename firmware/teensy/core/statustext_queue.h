@@ -12,7 +12,7 @@ namespace vtvl {
 class StatusTextQueue {
  public:
     static constexpr size_t kDepth = 8;
-    static constexpr size_t kTextLen = 50;  // STATUSTEXT.text
+    static constexpr size_t kTextLen = kStatusTextMax;  // sent in 50-char chunks
 
     struct Entry {
         uint8_t severity;   // MAV_SEVERITY

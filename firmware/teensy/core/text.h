@@ -1,10 +1,14 @@
-// Bounded C-string copy: always NUL-terminates, truncates silently (STATUSTEXT's 50
-// chars are the limit everywhere), and unlike snprintf("%s") draws no truncation warning.
+// Bounded C-string copy: always NUL-terminates, truncates silently at the buffer's size,
+// and unlike snprintf("%s") draws no truncation warning.
 #pragma once
 
 #include <cstddef>
 
 namespace vtvl {
+
+// Longest text a status message may carry end to end: longer than one STATUSTEXT (50
+// chars), sent as MAVLink 2 chunks (id + chunk_seq) like the Python vehicle does.
+constexpr size_t kStatusTextMax = 150;
 
 inline void copy_text(char* dst, size_t dst_size, const char* src) {
     if (dst_size == 0) return;
