@@ -39,6 +39,17 @@ class SitlError(RuntimeError):
     """``vtvl_sitl`` did not start (the message is one line)."""
 
 
+def terminate(p: subprocess.Popen, timeout_s: float = 5.0) -> None:
+    """SIGTERM a child by its PID, SIGKILL it if it has not gone within ``timeout_s``."""
+    if p.poll() is None:
+        p.terminate()
+        try:
+            p.wait(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait(timeout=timeout_s)
+
+
 class SitlProcess:
     """A running ``vtvl_sitl``; use as a context manager (stops it on exit).
 
@@ -146,13 +157,7 @@ class SitlProcess:
         p = self.proc
         if p is None:
             return None
-        if p.poll() is None:
-            p.terminate()
-            try:
-                p.wait(timeout=timeout_s)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait(timeout=timeout_s)
+        terminate(p, timeout_s)
         try:
             out = (bytes(self._out) + (p.stdout.read() if p.stdout else b"")).decode(
                 errors="replace")

@@ -24,6 +24,7 @@ import subprocess
 import tempfile
 from pathlib import Path
 
+from groundstation.hil.sitl import terminate
 from groundstation.link.clock import SimClock
 from groundstation.link.connection import Connection
 
@@ -113,13 +114,7 @@ class QemuPil:
         p = self.proc
         if p is None:
             return None
-        if p.poll() is None:
-            p.terminate()
-            try:
-                p.wait(timeout=timeout_s)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait(timeout=timeout_s)
+        terminate(p, timeout_s)
         if p.stderr is not None:
             try:
                 err = p.stderr.read().decode(errors="replace")
