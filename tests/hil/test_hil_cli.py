@@ -93,10 +93,11 @@ def test_vtvl_hil_over_a_pty_against_the_sitl_serial_build(sitl_binary, null_mod
     assert null_modem.bytes[0] > 0 and null_modem.bytes[1] > 0
 
 
-def test_vtvl_hil_no_board_answers(null_modem):
+def test_vtvl_hil_no_board_answers(null_modem, tmp_path):
     line = _one_line_error(runner.invoke(app, ["hil", "--connect",
                                                f"serial:{null_modem.paths[1]}",
-                                               "--headless", "--heartbeat-timeout", "0.5"]),
+                                               "--headless", "--heartbeat-timeout", "0.5",
+                                               "--tlog", str(tmp_path / "none.tlog")]),
                            code=4)
     assert "board" in line
 
