@@ -74,8 +74,9 @@ from groundstation.link import codec
 #: IMU intervals the lossless/decimated decision looks at
 RATE_WINDOW = 32
 #: a stream whose first IMU sample is later than this after boot joined late [s]: the
-#: mirror missed the boot calibration and raises no alarms until it sees one start
-LATE_JOIN_S = 0.05
+#: mirror missed steps (the boot calibration among them) and raises no alarms until it
+#: sees a calibration start. The first fast-loop step is at 2 ms: anything later missed one
+LATE_JOIN_S = 0.003
 #: without VTVL_STATE, steps are run this far behind the newest IMU sample [us]
 MAX_HOLD_US = 200_000
 #: accepted ACKs of these commands do not change the flight mode

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import sys
+import time
 from pathlib import Path
 
 from typer.testing import CliRunner
@@ -23,6 +24,9 @@ def test_stream_a_live_sil_vehicle_records_plots_and_mirrors(tmp_path):
     served = ServedVehicle("udpin:127.0.0.1:0", options=ServeOptions(speed=1.0, seed=2))
     port = served.conn.local_address[1]
     with served:
+        deadline = time.monotonic() + 5
+        while served.vehicle.t_s < 0.3 and time.monotonic() < deadline:
+            time.sleep(0.01)  # join a vehicle that booted before us, as a real one has
         res = runner.invoke(app, ["stream", f"udpout:127.0.0.1:{port}", "--duration", "3",
                                   "--save", str(tmp_path / "s.rrd"), "--tlog",
                                   str(tmp_path / "s.tlog"), "--mirror-mode", "lossless",
