@@ -34,7 +34,7 @@ from groundstation.link.errors import LinkTimeout
 from groundstation.link.tlog import TlogWriter
 from groundstation.sil.vehicle import TRACE_EVERY_STEPS, sim_config
 from groundstation.sim import metrics as sim_metrics
-from groundstation.sim.flight_plan import FlightPlan, setpoint_mask
+from groundstation.sim.flight_plan import FlightPlan, PlannedFlight, setpoint_mask
 from groundstation.sim.scenarios import Event, Scenario
 from groundstation.sim.simulator import Effects, Simulator
 from groundstation.vehicle import DEFAULT_VEHICLE, VehicleDescription
@@ -130,7 +130,7 @@ class _Ground:
                     break
 
 
-class HilVehicle:
+class HilVehicle(PlannedFlight):
     """Simulator + remote flight software on ``conn`` + the scenario as ground station.
 
     Parameters
@@ -166,23 +166,6 @@ class HilVehicle:
         self.steps = 0
         self.skipped_events: list[tuple[float, str]] = []   # not sent: link dropped
         self._heartbeat_hz = conn.heartbeat_hz
-
-    # ------------------------------------------------------------------ time
-    @property
-    def t_s(self) -> float:
-        return self.sim.t_s
-
-    @property
-    def t_us(self) -> int:
-        return self.sim.t_us
-
-    @property
-    def held(self) -> bool:
-        return self.plan.held(self.sim.t_us)
-
-    @property
-    def trace(self):
-        return self.plan.trace
 
     @property
     def event_log(self) -> list[EventRecord]:

@@ -24,7 +24,7 @@ from groundstation.gnc_mirror.params import ParamTable
 from groundstation.gnc_mirror.quat import from_display_angles
 from groundstation.link.connection import Connection
 from groundstation.sim.aero import WindConfig
-from groundstation.sim.flight_plan import FlightPlan, setpoint_mask
+from groundstation.sim.flight_plan import FlightPlan, PlannedFlight, setpoint_mask
 from groundstation.sim.scenarios import Scenario
 from groundstation.sim.simulator import Effects, InitialState, SimConfig, Simulator
 from groundstation.vehicle import DEFAULT_VEHICLE, VehicleDescription
@@ -60,7 +60,7 @@ def sim_config(scenario: Scenario, seed: int, vehicle: VehicleDescription = DEFA
                      initial=initial, faults=faults)
 
 
-class SilVehicle:
+class SilVehicle(PlannedFlight):
     """Simulator + flight software (+ optional MAVLink protocol on ``conn``).
 
     Parameters
@@ -99,23 +99,6 @@ class SilVehicle:
         self.sim.held = self.plan.airborne_start
         self.steps = 0
         self.event_log: list[tuple[float, str, bool, str]] = []
-
-    # ------------------------------------------------------------------ time
-    @property
-    def t_s(self) -> float:
-        return self.sim.t_s
-
-    @property
-    def t_us(self) -> int:
-        return self.sim.t_us
-
-    @property
-    def held(self) -> bool:
-        return self.plan.held(self.sim.t_us)
-
-    @property
-    def trace(self):
-        return self.plan.trace
 
     # ------------------------------------------------------------------ the loop
     def step(self) -> None:

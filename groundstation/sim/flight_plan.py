@@ -98,3 +98,28 @@ class FlightPlan:
             truth.vel_enu_m_s, truth.alt_m, c["alt_m"], (c["east_m"], c["north_m"]),
             abs(truth.gimbal_pitch_rad) >= lim or abs(truth.gimbal_yaw_rad) >= lim,
             truth.on_ground, truth.tipped_over)
+
+
+class PlannedFlight:
+    """Clock and plan views every simulated vehicle shares; it needs ``self.sim`` (a
+    :class:`~groundstation.sim.simulator.Simulator`) and ``self.plan`` (a FlightPlan)."""
+
+    sim: object
+    plan: FlightPlan
+
+    @property
+    def t_s(self) -> float:
+        return self.sim.t_s
+
+    @property
+    def t_us(self) -> int:
+        return self.sim.t_us
+
+    @property
+    def held(self) -> bool:
+        """On the stand (airborne start, before release)."""
+        return self.plan.held(self.sim.t_us)
+
+    @property
+    def trace(self) -> FlightTrace:
+        return self.plan.trace
