@@ -270,9 +270,13 @@ def test_row16_imu_stale_in_flight_kills_and_reports(sitl_exe):
     res = _fly(sitl_exe, scenarios.get("fault-imu").with_duration(6.0), seen)
     t_kill = seen.first_text("IMU stale")
     fault_s = scenarios.HOLD_S + 5.0
-    assert t_kill is not None and fault_s + 0.19 <= t_kill <= fault_s + 0.25, seen.texts
-    text = next(s for _, s in seen.texts if "IMU stale" in s)
-    assert text.startswith("IMU stale for ") and text.endswith(" ms: kill"), text
+    text = next((s for _, s in seen.texts if "IMU stale" in s), "")
+    assert text.startswith("IMU stale for ") and text.endswith(" ms: kill"), seen.texts
+    # the firmware's own clock: the kill came FS_IMU_TIMEOUT (200 ms) after the last sample
+    assert 190 <= int(text.split()[3]) <= 250, text
+    # with no IMU there is no HIL lockstep answer to carry it at once: the text reaches
+    # the ground station on the next ToF/GNSS/power exchange, well within half a second
+    assert t_kill is not None and fault_s + 0.19 <= t_kill <= fault_s + 0.5, seen.texts
     assert KILL in seen.mode_after(t_kill)
     assert res.vehicle.sim.pwm.main_us == pytest.approx(1000.0)
 
