@@ -36,6 +36,10 @@ from groundstation.sim.simulator import Simulator
 
 FAST_PERIOD_US = 2000            # the flight software's fast loop (500 Hz)
 DEFAULT_ANSWER_TIMEOUT_S = 2.0   # wall time to wait for one HIL_ACTUATOR_CONTROLS
+# Busy-poll this long [s wall] for an answer before sleeping in select(): a sleeping
+# process takes ~30-40 us to wake on loopback (76 us blocking UDP round trip against
+# 12 us polling, measured here), and the SITL answers in a few us of its own time.
+ANSWER_SPIN_S = 300e-6
 MSG_ID_HIL_ACTUATOR_CONTROLS = 93
 MSG_ID_VTVL_ACTUATORS = 42501
 HIL_SENSOR_ACC_GYRO = 0x3F       # fields_updated: x/y/z acc + x/y/z gyro
@@ -261,10 +265,12 @@ class HilBridge:
     def _wait_answer(self, stamp: int) -> Any:
         conn = self.conn
         t0 = time.perf_counter()
+        spin_until = t0 + ANSWER_SPIN_S
         deadline = t0 + self.answer_timeout_s
         while True:
-            left = deadline - time.perf_counter()
-            msgs = conn.poll(min(0.05, max(0.0, left)))
+            now = time.perf_counter()
+            left = deadline - now
+            msgs = conn.poll(0.0 if now < spin_until else min(0.05, max(0.0, left)))
             if msgs:
                 found = self._deliver(msgs, stamp)
                 if found is not None:

@@ -8,6 +8,8 @@
 //             --sd-dir DIR (a directory standing in for the SD card: the on-board log,
 //             FTP and LOG_* download; a DIR that does not exist is a missing card)
 //             --sd-size-mb N (the card's capacity for the logs; default unbounded)
+//             --spin-us N (busy-poll this long after each input before sleeping in
+//             poll(); default 300, 0 = always sleep)
 //
 // Lockstep HIL: each HIL_SENSOR is answered by exactly one HIL_ACTUATOR_CONTROLS stamped
 // with its time_usec (Comms::handle_hil_sensor).
@@ -24,6 +26,7 @@
 #include <arpa/inet.h>
 
 #include <cerrno>
+#include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -47,7 +50,8 @@ int usage(const char* msg) {
     std::fprintf(stderr,
                  "vtvl_sitl: %s\n"
                  "usage: vtvl_sitl (--udp HOST:PORT | --udp-out HOST:PORT | --serial PATH "
-                 "[--baud N]) [--storage FILE] [--link usb|radio] [--sd-dir DIR [--sd-size-mb N]]\n",
+                 "[--baud N]) [--storage FILE] [--link usb|radio] [--sd-dir DIR [--sd-size-mb N]] "
+                 "[--spin-us N]\n",
                  msg);
     return 2;
 }
@@ -64,6 +68,21 @@ bool split_host_port(const char* s, char* host, size_t host_len, uint16_t& port)
     return true;
 }
 
+int64_t steady_us() {
+    return std::chrono::duration_cast<std::chrono::microseconds>(
+               std::chrono::steady_clock::now().time_since_epoch())
+        .count();
+}
+
+// Lockstep latency (bench/sitl_rtf.py): a process asleep in poll() takes ~30-40 us to
+// wake on loopback, twice per HIL round trip, which alone capped the SITL at ~11x real
+// time. After each input the loop busy-polls for `spin_us` of wall time, where the next
+// HIL_SENSOR of a faster-than-real-time run arrives, then sleeps again: at real-time
+// pacing it spins `spin_us` per 2 ms step (15 % of a core at 300 us), never unbounded.
+int poll_timeout_ms(int64_t now_us, int64_t last_input_us, long spin_us) {
+    return now_us - last_input_us < spin_us ? 0 : 1;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -74,6 +93,7 @@ int main(int argc, char** argv) {
     const char* sd_dir = nullptr;
     double sd_size_mb = 0.0;
     long baud = 115200;
+    long spin_us = 300;
     vtvl::CommsConfig cfg;
     for (int i = 1; i < argc; ++i) {
         const char* a = argv[i];
@@ -98,6 +118,12 @@ int main(int argc, char** argv) {
         } else if (std::strcmp(a, "--sd-size-mb") == 0) {
             sd_size_mb = std::strtod(v, nullptr);
             if (!(sd_size_mb > 0.0)) return usage("--sd-size-mb must be > 0");
+        } else if (std::strcmp(a, "--spin-us") == 0) {
+            char* end = nullptr;
+            spin_us = std::strtol(v, &end, 10);
+            if (*end != '\0' || spin_us < 0 || spin_us > 100000) {
+                return usage("--spin-us is 0..100000");
+            }
         } else if (std::strcmp(a, "--link") == 0) {
             if (std::strcmp(v, "usb") == 0) {
                 cfg.link = vtvl::LinkKind::usb;
@@ -176,9 +202,13 @@ int main(int argc, char** argv) {
     // The vehicle clock follows the flight software's step time (HIL_SENSOR stamps, and
     // the sample-less steps of an IMU dropout), so heartbeat ages are simulation time.
     int64_t step_seen = INT64_MIN;
+    int64_t last_input_us = steady_us();
     while (!g_stop) {
         pollfd pfd{fd, POLLIN, 0};
-        ::poll(&pfd, 1, 1);  // wake at once on input: lockstep latency is the simulator's RTF
+        const int64_t now_us = steady_us();
+        if (::poll(&pfd, 1, poll_timeout_ms(now_us, last_input_us, spin_us)) > 0) {
+            last_input_us = now_us;
+        }
         comms.poll(clock.now_us());
         const int64_t t = fsw.core().state.time_us;
         if (comms.stats().hil_sensor_rx > 0 && t != step_seen) {
