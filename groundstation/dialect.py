@@ -102,6 +102,9 @@ def load() -> ModuleType:
     module.__file__ = str(path)
     sys.modules[name] = module
     exec(_code_for(path), module.__dict__)  # noqa: S102 - our own generated bindings
+    from groundstation.link.fast_codec import install_fast_pack
+
+    install_fast_pack(module)
     return module
 
 

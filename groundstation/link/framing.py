@@ -20,6 +20,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
+from groundstation.link.fast_codec import FastDecoder
 from groundstation.link.stats import LinkStats
 
 STX_V2 = 0xFD
@@ -54,7 +55,7 @@ class FrameParser:
     """
 
     def __init__(self, mav: Any, mavlink_map: Mapping[int, type], stats: LinkStats) -> None:
-        self._decode = mav.decode
+        self._decode = FastDecoder(mav, _module_of(mav)).decode
         self._known = frozenset(mavlink_map)
         self._map = mavlink_map
         self._crc = _module_of(mav).x25crc

@@ -9,6 +9,7 @@ the tlog; the metrics are computed from the simulator's truth (:mod:`sim.metrics
 
 from __future__ import annotations
 
+import contextlib
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -106,7 +107,12 @@ def run(scenario: Scenario, options: RunOptions | None = None,
     wall0 = time.perf_counter()
     try:
         while vehicle.t_us < end_us:
-            vehicle.step()
+            # the ground station reads once per poll interval: the steps' telemetry goes
+            # out as one datagram then (one send and one receive, not one per step)
+            with vconn.batched() if vconn is not None else contextlib.nullcontext():
+                vehicle.step()
+                while vehicle.steps % POLL_EVERY_STEPS and vehicle.t_us < end_us:
+                    vehicle.step()
             if vehicle.steps % POLL_EVERY_STEPS == 0:
                 clock.set(vehicle.t_s)
                 if gcs is not None:

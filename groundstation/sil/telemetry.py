@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 
 DISABLED = -1
 ON_EVENT = 0
+_NEVER_US = 1 << 62
 
 #: Default streams in µs. HIGHRES_IMU every fast-loop step is the "lossless" mirror
 #: mode (USB); VTVL_TOF, GPS_RAW_INT and VTVL_POWER are sent when the flight software
@@ -65,14 +66,14 @@ class TelemetryRates:
 
     def due(self, name: str, now_us: int) -> bool:
         """True when ``name`` should be sent now (and books the next slot)."""
+        if now_us < self._next_us.get(name, 0):
+            return False   # the common case, 13 streams a step: one lookup
         iv = self.intervals_us.get(name, DISABLED)
         if iv == DISABLED:
+            self._next_us[name] = _NEVER_US   # until set_interval changes it
             return False
         if iv == ON_EVENT:
             return True
-        nxt = self._next_us.get(name)
-        if nxt is not None and now_us < nxt:
-            return False
         # schedule on the grid so rates do not drift with the step phase
         self._next_us[name] = (now_us // iv + 1) * iv
         return True
