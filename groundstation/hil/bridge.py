@@ -24,6 +24,7 @@ them), like the SIL vehicle does; the wire's float32 and 1e-7 deg are their prec
 from __future__ import annotations
 
 import contextlib
+import os
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
@@ -270,7 +271,10 @@ class HilBridge:
         while True:
             now = time.perf_counter()
             left = deadline - now
-            msgs = conn.poll(0.0 if now < spin_until else min(0.05, max(0.0, left)))
+            spinning = now < spin_until
+            msgs = conn.poll(0.0 if spinning else min(0.05, max(0.0, left)))
+            if spinning and not msgs:
+                os.sched_yield()   # let the flight software have the core if it needs it
             if msgs:
                 found = self._deliver(msgs, stamp)
                 if found is not None:

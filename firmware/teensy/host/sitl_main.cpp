@@ -20,6 +20,7 @@
 // message (VTVL_TOF, HIL_GPS, VTVL_POWER) is stamped two periods later, so the IMU-stale
 // failsafe fires in simulation time and wall-clock jitter never adds a step.
 #include <poll.h>
+#include <sched.h>
 #include <signal.h>
 #include <sys/socket.h>
 #include <netinet/in.h>
@@ -78,7 +79,8 @@ int64_t steady_us() {
 // wake on loopback, twice per HIL round trip, which alone capped the SITL at ~11x real
 // time. After each input the loop busy-polls for `spin_us` of wall time, where the next
 // HIL_SENSOR of a faster-than-real-time run arrives, then sleeps again: at real-time
-// pacing it spins `spin_us` per 2 ms step (15 % of a core at 300 us), never unbounded.
+// pacing it spins `spin_us` per 2 ms step (15 % of a core at 300 us), never unbounded,
+// and yields the core between polls.
 int poll_timeout_ms(int64_t now_us, int64_t last_input_us, long spin_us) {
     return now_us - last_input_us < spin_us ? 0 : 1;
 }
@@ -206,8 +208,11 @@ int main(int argc, char** argv) {
     while (!g_stop) {
         pollfd pfd{fd, POLLIN, 0};
         const int64_t now_us = steady_us();
-        if (::poll(&pfd, 1, poll_timeout_ms(now_us, last_input_us, spin_us)) > 0) {
+        const int timeout_ms = poll_timeout_ms(now_us, last_input_us, spin_us);
+        if (::poll(&pfd, 1, timeout_ms) > 0) {
             last_input_us = now_us;
+        } else if (timeout_ms == 0) {
+            sched_yield();  // spinning: a loaded machine's other work still gets the core
         }
         comms.poll(clock.now_us());
         const int64_t t = fsw.core().state.time_us;
