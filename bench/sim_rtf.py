@@ -1,4 +1,5 @@
-"""Real-time factor of the simulator, (a) sim + GNC without a link, beside a bare RK4 step.
+"""Real-time factor of the simulator, (a) sim + GNC without a link and (b) the SIL vehicle
+with its telemetry link, beside a bare RK4 step.
 
 Issue 4 target for (a): >= 50x real time on this 2-core machine with every physics and
 sensor effect on. One run measures, in the same process:
@@ -14,8 +15,10 @@ sensor effect on. One run measures, in the same process:
 Each figure is the best of ``--repeats`` runs (the least disturbed by other processes).
 Usage: ``python bench/sim_rtf.py [--flight-s S] [--repeats R]``.
 
-Part (b) (the SIL vehicle streaming full telemetry over UDP) is added by the SIL owner:
-put it in :func:`part_b` and it is printed with the same baseline.
+(b) the SIL vehicle streaming its full telemetry over UDP to a ground-station reader
+that decodes every message and records the tlog: ``groundstation.sil.runner.run``, the
+lockstep process ``vtvl sim --headless`` uses (both ends in one process, so the figure
+includes the ground station's decoding). Issue 4 target: >= 20x.
 """
 
 from __future__ import annotations
@@ -160,7 +163,7 @@ def main() -> None:
           f"target >= {TARGET_A:g}x: {'met' if rtf >= TARGET_A else 'NOT met'}")
     print(f"    flight: armed={best['armed']} mode={best['mode']} alt={best['alt_m']:.2f} m "
           f"tilt={best['tilt_deg']:.1f} deg crashed={best['crashed']}")
-    b = part_b(max(1, a.repeats // 2), a.flight_s)
+    b = part_b(a.repeats, a.flight_s)
     print(f"(b) SIL vehicle + UDP telemetry + GCS reader + tlog: "
           f"{b['wall_s'] / b['sim_s'] * 1e3:6.2f} us/step -> {b['rtf']:5.1f}x real time "
           f"({b['msgs_per_sim_s']:.0f} messages per simulated s decoded; "

@@ -266,8 +266,12 @@ def _family(host: str) -> socket.AddressFamily:
 
 def _recv_datagrams(sock: socket.socket, max_bytes: int,
                     timeout_s: float) -> tuple[bytes, list[object]]:
-    """Drain the datagrams queued within ``timeout_s``; returns (bytes, their senders)."""
-    if not _wait_readable(sock.fileno(), timeout_s):
+    """Drain the datagrams queued within ``timeout_s``; returns (bytes, their senders).
+
+    The socket is non-blocking: with no timeout the first ``recvfrom`` is the readiness
+    test (one system call per idle poll instead of ``select`` and then ``recvfrom``).
+    """
+    if timeout_s > 0 and not _wait_readable(sock.fileno(), timeout_s):
         return b"", []
     parts: list[bytes] = []
     senders: list[object] = []
