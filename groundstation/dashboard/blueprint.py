@@ -12,6 +12,7 @@ from __future__ import annotations
 import rerun as rr
 import rerun.blueprint as rrb
 
+from groundstation.dashboard import channels as ch
 from groundstation.dashboard import paths as P
 from groundstation.vehicle import DEFAULT_VEHICLE, VehicleDescription
 
@@ -35,18 +36,17 @@ _Z_TO_X_XYZW = (0.0, 0.7071067811865476, 0.0, 0.7071067811865476)
 
 def series_styles(servo_channels: list[int] | None = None
                   ) -> dict[str, tuple[list[str], list[tuple[int, int, int]]]]:
-    """entity path -> (series names, colours) for every time series the dashboard has."""
+    """entity path -> (series names, colours), one per line, for every time series."""
     s: dict[str, tuple[list[str], list[tuple[int, int, int]]]] = {}
-    for axis in P.AXES:
-        for src in ("estimate", "setpoint", "truth"):
-            s[P.attitude(axis, src)] = ([f"{axis} {src} (deg)"], [_SOURCE_COLOUR[src]])
-    for axis in P.RATE_AXES:
-        for src in ("estimate", "setpoint", "truth"):
-            s[P.body_rate(axis, src)] = ([f"{axis} {src} (deg/s)"], [_SOURCE_COLOUR[src]])
-    for axis in ("pitch", "yaw"):
-        s[P.tvc(axis)] = ([f"TVC {axis} {src} (deg)" for src in ("commanded", "servo", "gimbal")],
-                          [SETPOINT, MEASURED, ESTIMATE])
-        s[P.tvc(axis, "truth")] = ([f"TVC {axis} truth (deg)"], [TRUTH])
+    for src in ("estimate", "setpoint", "truth"):
+        c = _SOURCE_COLOUR[src]
+        s[P.attitude(source=src)] = ([f"{a} {src} (deg)" for a in P.AXES], [c] * 3)
+        if src != "setpoint":   # the rate setpoints are lines of the rate loops' entities
+            s[P.body_rate(source=src)] = ([f"{r} {src} (deg/s)" for r in P.RATE_AXES], [c] * 3)
+    s[P.tvc(source="vehicle")] = (
+        [f"TVC {axis} {q} (deg)" for axis in ("pitch", "yaw") for q in P.TVC_QUANTITIES],
+        [SETPOINT, MEASURED, ESTIMATE] * 2)
+    s[P.tvc(source="truth")] = (["TVC pitch truth (deg)", "TVC yaw truth (deg)"], [TRUTH] * 2)
     s[P.THROTTLE] = (["main", "roll left", "roll right"], FIVE[:3])
     s[P.PWM] = (["main (us)", "TVC pitch (us)", "TVC yaw (us)", "roll left (us)",
                  "roll right (us)"], FIVE)
@@ -55,20 +55,18 @@ def series_styles(servo_channels: list[int] | None = None
                           [FIVE[i % 5] for i in range(len(chans))])
     s[P.THRUST_TRUTH] = (["main truth (N)", "roll left truth (N)", "roll right truth (N)"],
                          FIVE[:3])
-    for src in ("tof", "estimate", "setpoint", "truth"):
-        s[P.altitude(src)] = ([f"altitude {src} (m)"], [_SOURCE_COLOUR[src]])
-    s[P.TOF_RANGE] = (["ToF slant range (m)"], [GREY])
+    s[P.TOF] = (["altitude ToF (m)", "ToF slant range (m)"], [MEASURED, GREY])
     for src in ("estimate", "setpoint", "truth"):
-        s[P.position(src)] = ([f"east {src} (m)", f"north {src} (m)", f"up {src} (m)"], XYZ)
+        s[P.position(src)] = ([f"{ax} {src} (m)" for ax in P.POSITION_LINES], XYZ)
     s[P.position("gnss")] = (["east GNSS (m)", "north GNSS (m)"], XYZ[:2])
     for axis, loop in P.PID_LOOPS:
-        s[P.pid(axis, loop)] = ([f"{axis} {loop} {t}" for t in ("P", "I", "D", "FF", "out")],
-                                FIVE)
-    s[P.IMU_GYRO] = (["gyro x (deg/s)", "gyro y (deg/s)", "gyro z (deg/s)"], XYZ)
-    s[P.IMU_ACCEL] = (["accel x (m/s2)", "accel y (m/s2)", "accel z (m/s2)"], XYZ)
-    s[P.BATTERY_VOLTAGE] = (["battery (V)"], [ESTIMATE])
+        unit = {"angle": "deg", "rate": "deg/s", "position": "m"}[loop]
+        s[P.pid(axis, loop)] = ([f"{axis} {loop} {t}" for t in P.PID_LINES[:-1]]
+                                + [f"{axis} {loop} setpoint ({unit})"], FIVE + [GREY])
+    s[P.IMU] = (["gyro x (deg/s)", "gyro y (deg/s)", "gyro z (deg/s)", "accel x (m/s2)",
+                 "accel y (m/s2)", "accel z (m/s2)"], XYZ + XYZ)
+    s[P.BATTERY] = (["battery (V)", "current (A)"], [ESTIMATE, DERIVED])
     s[P.BATTERY_VOLTAGE_TRUTH] = (["battery truth (V)"], [TRUTH])
-    s[P.BATTERY_CURRENT] = (["current (A)"], [DERIVED])
     s[P.LINK_RATE] = (["received (msg/s)"], [ESTIMATE])
     s[P.LINK_LOSS] = (["sequence loss (%)"], [DERIVED])
     s[P.LINK_LATENCY] = (["latency (ms)"], [MEASURED])
@@ -101,10 +99,12 @@ def log_static(rec: rr.RecordingStream, vehicle: VehicleDescription = DEFAULT_VE
                                          labels=["truth"], show_labels=False), static=True)
     rec.log(P.SETPOINT_MARKER, rr.Arrows3D(vectors=[[0.5, 0.0, 0.0]], colors=[SETPOINT],
                                            radii=0.01, labels=["setpoint"]), static=True)
-    rec.log(P.TVC_THRUST, rr.Arrows3D.from_fields(colors=[(255, 90, 0)], radii=[0.02],
-                                                  labels=["TVC jet"], show_labels=False),
-            static=True)
-    rec.log(P.ROLL_FANS, rr.Arrows3D.from_fields(colors=[(0, 170, 255), (0, 170, 255)],
+    jet_origin, fan_origins = ch.thrust_arrow_origins(vehicle)
+    rec.log(P.TVC_THRUST, rr.Arrows3D.from_fields(origins=jet_origin, colors=[(255, 90, 0)],
+                                                  radii=[0.02], labels=["TVC jet"],
+                                                  show_labels=False), static=True)
+    rec.log(P.ROLL_FANS, rr.Arrows3D.from_fields(origins=fan_origins,
+                                                 colors=[(0, 170, 255), (0, 170, 255)],
                                                  radii=[0.012, 0.012],
                                                  labels=["roll fan L", "roll fan R"],
                                                  show_labels=False), static=True)
@@ -120,17 +120,52 @@ def _ts(origin: str, name: str) -> rrb.TimeSeriesView:
     return rrb.TimeSeriesView(origin=origin, name=name)
 
 
+Line = tuple[P.Series, tuple[int, int, int] | None]
+
+
+def lines_view(origin: str, name: str, lines: list[Line],
+               whole: tuple[str, ...] = ()) -> rrb.TimeSeriesView:
+    """A plot of chosen lines of wide entities (``(series, colour or None)``) and of the
+    ``whole`` entities: each entity of ``lines`` comes with a ``visible_series`` override
+    showing only its chosen lines (autoscaling follows the visible ones), and the given
+    colours replace its static ones in this plot."""
+    styles = series_styles()
+    chosen: dict[str, dict[int, tuple[int, int, int] | None]] = {}
+    for series, colour in lines:
+        chosen.setdefault(series.path, {})[series.index] = colour
+    overrides = {}
+    for path, picks in chosen.items():
+        names, colours = styles[path]
+        fields: dict = {}
+        if len(picks) < len(names):
+            fields["visible_series"] = [i in picks for i in range(len(names))]
+        if any(c is not None for c in picks.values()):
+            fields["colors"] = [picks.get(i) or c for i, c in enumerate(colours)]
+        if fields:
+            overrides[path] = rr.SeriesLines.from_fields(**fields)
+    return rrb.TimeSeriesView(origin=origin, name=name,
+                              contents=[f"+ {p}" for p in (*chosen, *whole)],
+                              overrides=overrides)
+
+
+def _sources(series, *args: str, sources=("estimate", "setpoint", "truth")) -> list[Line]:
+    """The lines of ``series(*args, source)`` for each source, in the source's colour."""
+    return [(series(*args, src), _SOURCE_COLOUR[src]) for src in sources]
+
+
 def build_blueprint(*, timeline: str = P.TIMELINE_VEHICLE) -> rrb.Blueprint:
     """The dashboard layout: 3-D scene and text log on the left, tabs of plots right."""
     attitude = rrb.Grid(
-        *[_ts(f"timeseries/attitude/{a}", f"{a} (deg): estimate / setpoint / truth")
-          for a in P.AXES],
-        *[_ts(f"timeseries/rates/{r}", f"rate {r} (deg/s): estimate / rate setpoint / truth")
-          for r in P.RATE_AXES],
+        *[lines_view("timeseries/attitude", f"{a} (deg): estimate / setpoint / truth",
+                     _sources(P.attitude_series, a)) for a in P.AXES],
+        *[lines_view("timeseries/rates", f"rate {r} (deg/s): estimate / rate setpoint / truth",
+                     _sources(P.body_rate_series, r)) for r in P.RATE_AXES],
         grid_columns=3, name="Attitude")
     actuators = rrb.Grid(
-        _ts("timeseries/tvc/pitch", "TVC pitch (deg): commanded / servo / gimbal"),
-        _ts("timeseries/tvc/yaw", "TVC yaw (deg): commanded / servo / gimbal"),
+        *[lines_view("timeseries/tvc", f"TVC {axis} (deg): commanded / servo / gimbal",
+                     [(P.tvc_series(axis, q), None) for q in P.TVC_QUANTITIES]
+                     + [(P.tvc_series(axis, source="truth"), None)])
+          for axis in ("pitch", "yaw")],
         rrb.TimeSeriesView(origin="timeseries/edf", name="EDF throttle (0..1)",
                            contents=[f"+ {P.THROTTLE}"]),
         rrb.TimeSeriesView(origin="timeseries/edf", name="PWM (us)",
@@ -139,14 +174,18 @@ def build_blueprint(*, timeline: str = P.TIMELINE_VEHICLE) -> rrb.Blueprint:
                            contents=[f"+ {P.THRUST_TRUTH}"]),
         _ts("timeseries/imu", "IMU (body axes)"),
         grid_columns=2, name="Actuators")
+    altitude = [(P.altitude_series("tof"), None), (P.TOF_RANGE, None)] + [
+        (P.altitude_series(src), _SOURCE_COLOUR[src]) for src in ("estimate", "setpoint",
+                                                                   "truth")]
     position = rrb.Grid(
-        _ts("timeseries/altitude", "altitude (m): ToF / estimate / setpoint / truth"),
+        lines_view("timeseries", "altitude (m): ToF / estimate / setpoint / truth", altitude),
         _ts("timeseries/position", "ENU position (m)"),
         _ts("timeseries/battery", "battery"),
         _ts("timeseries/state", "flight mode / armed"),
         grid_columns=2, name="Position & power")
-    pid = rrb.Grid(*[_ts(P.pid(a, lp), f"{a} {lp}: P I D FF out") for a, lp in P.PID_LOOPS],
-                   grid_columns=3, name="PID")
+    pid = rrb.Grid(*[lines_view(P.pid(a, lp), f"{a} {lp}: P I D FF out",
+                                [(P.Series(P.pid(a, lp), i), None) for i in range(5)])
+                     for a, lp in P.PID_LOOPS], grid_columns=3, name="PID")
     link = rrb.Grid(
         _ts(P.LINK_RATE, "link rate (msg/s)"), _ts(P.LINK_LOSS, "link loss (%)"),
         _ts(P.LINK_LATENCY, "link latency (ms)"),

@@ -1,19 +1,27 @@
-"""Arrays of decoded telemetry -> Rerun columns: the one logging path of live and replay.
+"""Arrays of decoded telemetry -> Rerun rows: the one logging path of live and replay.
 
 Each ``log_*`` function takes a recording, a :class:`Times` (one row per sample) and
 NumPy arrays in the project's units and frames (ENU, body x up, q scalar first
 body->ENU, SI with angles in rad), converts them for display (degrees, the 3-D scene's
-CG height) and sends them with ``send_columns``. The replay calls them once per message
-type with a whole log; the live logger calls them with each small batch. Entity paths
-come from :mod:`.paths`; styling (names, colours) is logged once, as static, by
+CG height) and logs them. The replay calls them once per message type with a whole log;
+the live logger calls them with each small batch. Entity paths come from :mod:`.paths`
+(few, wide entities: what one message carries is one entity row); styling (names,
+colours, the arrows' origins) is logged once, as static, by
 :func:`groundstation.dashboard.blueprint.log_static`.
+
+Cost model (Rerun 0.41, this 2-core machine, all SDK threads counted): a logged row
+costs ~40 us per entity whatever its width, a ``send_columns`` ~70 us per call whatever
+its length. So a batch of one row is ``rec.log``-ged (the SDK's chunk batcher coalesces
+rows into large chunks), longer batches go through ``send_columns``, and the component
+arrays are built here straight from NumPy (no archetype objects, no per-call
+validation).
 """
 
 from __future__ import annotations
 
 import threading
-from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pyarrow as pa
@@ -37,14 +45,13 @@ _AXIS_NAMES = {int(Axis.ROLL): "roll", int(Axis.PITCH): "pitch", int(Axis.YAW): 
                int(Axis.NORTH): "north"}
 _LOOP_NAMES = {int(Loop.ANGLE): "angle", int(Loop.RATE): "rate",
                int(Loop.POSITION): "position"}
-_RATE_OF_AXIS = {int(Axis.ROLL): "p", int(Axis.PITCH): "q", int(Axis.YAW): "r"}
 
 
 class _ArrowColumn:
-    """A ready Arrow column for ``send_columns``: a time column (``TimeColumnLike``) or a
-    component column (``ComponentColumn`` protocol) without the per-call validation the
-    archetype ``columns()`` helpers do (~100 us each; the live logger makes thousands of
-    calls per second)."""
+    """A ready Arrow array under a name: a time column (``TimeColumnLike``), a component
+    column for ``send_columns`` or a component batch for ``rec.log`` (the
+    ``ComponentColumn`` / ``DescribedComponentBatch`` protocols), without the per-call
+    validation of the archetype helpers (~100 us each)."""
 
     __slots__ = ("_key", "_array")
 
@@ -62,7 +69,46 @@ class _ArrowColumn:
         return self._array
 
 
-_SCALARS_DESCRIPTOR = next(iter(rr.Scalars.columns(scalars=[0.0]))).component_descriptor()
+@dataclass(frozen=True, slots=True)
+class _Component:
+    """One component of an archetype: its descriptor, the Arrow type of one instance and
+    how many floats an instance holds (1 for a scalar, 3 for a vector)."""
+
+    descriptor: Any
+    arrow_type: pa.DataType
+    width: int
+    dtype: type
+
+    def instances(self, values: np.ndarray) -> tuple[pa.Array, int]:
+        """(all rows' instances as one Arrow array, instances per row) of ``values``
+        shaped (rows, ...)."""
+        v = np.ascontiguousarray(values, dtype=self.dtype).reshape(len(values), -1)
+        flat = pa.array(v.reshape(-1))
+        if self.width > 1:
+            flat = pa.FixedSizeListArray.from_arrays(flat, type=self.arrow_type)
+        return flat, v.shape[1] // self.width
+
+
+def _components(archetype: Any) -> dict[str, _Component]:
+    """The components an archetype instance logs, by name (``"Transform3D:translation"``)."""
+    out = {}
+    for batch in archetype.as_component_batches():
+        arr = batch.as_arrow_array()
+        d = batch.component_descriptor()
+        width = arr.type.list_size if pa.types.is_fixed_size_list(arr.type) else 1
+        dtype = np.float64 if pa.types.is_float64(arr.type) else np.float32
+        out[d.component] = _Component(d, arr.type, width, dtype)
+    return out
+
+
+_TRANSFORM = _components(rr.Transform3D(translation=[0.0, 0.0, 0.0],
+                                        quaternion=rr.Quaternion(xyzw=[0.0, 0.0, 0.0, 1.0])))
+_TRANSLATION = _TRANSFORM["Transform3D:translation"]
+_QUATERNION = _TRANSFORM["Transform3D:quaternion"]
+_ARROW_VECTORS = _components(rr.Arrows3D(vectors=[[0.0, 0.0, 1.0]]))["Arrows3D:vectors"]
+_POINT_POSITIONS = _components(rr.Points3D(positions=[[0.0, 0.0, 0.0]]))["Points3D:positions"]
+_SCALARS = _components(rr.Scalars([0.0]))["Scalars:scalars"]
+_SCALARS_DESCRIPTOR = _SCALARS.descriptor
 
 
 class Times:
@@ -97,10 +143,11 @@ class Times:
         return self._cols
 
 
-#: Batches shorter than this go row by row through ``rec.log`` (the SDK's chunk batcher
-#: coalesces them): a one-row ``send_columns`` costs ~170 us of CPU here, a logged row
-#: ~40 us. Bulk data (replay, larger batches) always uses ``send_columns``.
-ROW_MODE_MAX_ROWS = 4
+#: Batches of at most this many rows go row by row through ``rec.log`` (the SDK's chunk
+#: batcher coalesces them): a one-row ``send_columns`` costs ~70 us of CPU here (and is
+#: a chunk of its own in the file), a logged row ~40 us. Longer batches (replay, the
+#: 500 Hz IMU) use ``send_columns``.
+ROW_MODE_MAX_ROWS = 1
 
 
 _TIME_SET = threading.local()   # Rerun's set_time is per thread: so is this cache
@@ -122,32 +169,28 @@ def _at(rec: rr.RecordingStream, t: Times, i: int) -> None:
     _TIME_SET.key = key
 
 
-def _send(rec: rr.RecordingStream, path: str, t: Times, columns,
-          row: Callable[[int], object] | None = None) -> None:
-    """``send_columns`` of ``columns``; or, for a short batch with a ``row(i)``
-    archetype factory, one ``rec.log`` per row."""
-    if row is not None and len(t) < ROW_MODE_MAX_ROWS:
-        for i in range(len(t)):
-            _at(rec, t, i)
-            rec.log(path, row(i))
+def _emit(rec: rr.RecordingStream, path: str, t: Times,
+          components: list[tuple[_Component, np.ndarray]]) -> None:
+    """Log ``components`` (each with values shaped (rows, ...)) at ``path``: one row
+    per sample of ``t``, as logged rows (short batch) or one ``send_columns``."""
+    n = len(t)
+    if n == 0:
         return
-    rec.send_columns(path, indexes=t.columns(), columns=columns() if callable(columns)
-                     else columns)
+    built = [(c, *c.instances(v)) for c, v in components]
+    if n <= ROW_MODE_MAX_ROWS:
+        for i in range(n):
+            _at(rec, t, i)
+            rec.log(path, [_ArrowColumn(c.descriptor, flat.slice(i * k, k))
+                           for c, flat, k in built])
+        return
+    cols = [_ArrowColumn(c.descriptor, pa.ListArray.from_arrays(
+        pa.array(np.arange(0, n * k + 1, k, dtype=np.int32)), flat)) for c, flat, k in built]
+    rec.send_columns(path, indexes=t.columns(), columns=cols)
 
 
 def _scalars(rec: rr.RecordingStream, path: str, t: Times, values: np.ndarray) -> None:
     """One Scalars row per sample; ``values`` (N,) or (N, k) for k lines."""
-    v = np.asarray(values, dtype=np.float64)
-    n = len(v)
-    if n < ROW_MODE_MAX_ROWS:
-        for i in range(n):
-            _at(rec, t, i)
-            rec.log(path, rr.Scalars(v[i]))
-        return
-    k = 1 if v.ndim == 1 else v.shape[1]
-    arr = pa.ListArray.from_arrays(pa.array(np.arange(0, n * k + 1, k, dtype=np.int32)),
-                                   pa.array(np.ascontiguousarray(v).reshape(-1)))
-    rec.send_columns(path, indexes=t.columns(), columns=[_ArrowColumn(_SCALARS_DESCRIPTOR, arr)])
+    _emit(rec, path, t, [(_SCALARS, np.asarray(values, dtype=np.float64))])
 
 
 def _finite_rows(*arrays: np.ndarray) -> np.ndarray:
@@ -158,61 +201,68 @@ def _finite_rows(*arrays: np.ndarray) -> np.ndarray:
     return ok
 
 
+def _any_finite_rows(values: np.ndarray) -> np.ndarray:
+    v = np.asarray(values, dtype=np.float64)
+    return np.isfinite(v.reshape(len(v), -1)).any(axis=1)
+
+
+def _rows(t: Times, rows: np.ndarray | None) -> Times:
+    return t if rows is None else t.select(rows)
+
+
 # --- estimate ---------------------------------------------------------------------------
 def log_attitude(rec: rr.RecordingStream, t: Times, source: str, *,
                  q: np.ndarray | None = None, angles_rad: np.ndarray | None = None) -> None:
-    """Display angles of ``source`` (estimate/setpoint/truth), in degrees.
+    """Display angles [roll, pitch, yaw] of ``source`` (estimate/setpoint/truth), deg.
 
     ``angles_rad`` (N, 3) is used as given (e.g. an aircraft's NED Euler angles from a
     log of another tool); otherwise they are the display angles of ``q`` (N, 4).
     """
     if angles_rad is None:
         angles_rad = geo.display_angles(q)
-    deg = np.asarray(angles_rad) * _DEG
-    for k, axis in enumerate(P.AXES):
-        _scalars(rec, P.attitude(axis, source), t, deg[:, k])
+    _scalars(rec, P.attitude(source=source), t, np.asarray(angles_rad) * _DEG)
 
 
 def log_body_rates(rec: rr.RecordingStream, t: Times, source: str,
                    rates_rad_s: np.ndarray) -> None:
-    """Body rates (p, q, r) of ``source`` in deg/s, rows (N, 3)."""
-    deg = np.asarray(rates_rad_s) * _DEG
-    for k, axis in enumerate(P.RATE_AXES):
-        _scalars(rec, P.body_rate(axis, source), t, deg[:, k])
+    """Body rates [p, q, r] of ``source`` in deg/s, rows (N, 3)."""
+    _scalars(rec, P.body_rate(source=source), t, np.asarray(rates_rad_s) * _DEG)
 
 
 def log_pose(rec: rr.RecordingStream, t: Times, entity: str, *,
              pos_cg_enu_m: np.ndarray | None = None, q: np.ndarray | None = None) -> None:
     """Transform3D of ``entity`` (world/vehicle, world/truth, world/setpoint): CG position
     in the scene (ENU, ground at z = 0) and body->ENU rotation."""
-    kw = {}
+    comps = []
     if pos_cg_enu_m is not None:
-        kw["translation"] = np.asarray(pos_cg_enu_m, dtype=np.float32)
+        comps.append((_TRANSLATION, np.asarray(pos_cg_enu_m)))
     if q is not None:
-        kw["quaternion"] = geo.to_rerun_xyzw(q)
-    if kw:
-        _send(rec, entity, t, lambda: rr.Transform3D.columns(**kw),
-              row=lambda i: rr.Transform3D(**{k: v[i] for k, v in kw.items()}))
+        comps.append((_QUATERNION, geo.to_rerun_xyzw(q)))
+    if comps:
+        _emit(rec, entity, t, comps)
 
 
-def log_position(rec: rr.RecordingStream, t: Times, source: str, pos_enu_m: np.ndarray,
-                 alt_m: np.ndarray | None = None) -> None:
-    """ENU position [east, north, up] of ``source`` and its altitude series."""
-    pos = np.asarray(pos_enu_m, dtype=np.float64)
-    _scalars(rec, P.position(source), t, pos)
-    _scalars(rec, P.altitude(source), t, pos[:, 2] if alt_m is None else alt_m)
+def log_position(rec: rr.RecordingStream, t: Times, source: str,
+                 pos_enu_m: np.ndarray) -> None:
+    """ENU position [east, north, up] of ``source``; ``up`` is its altitude series."""
+    _scalars(rec, P.position(source), t, np.asarray(pos_enu_m, dtype=np.float64))
 
 
 def log_state(rec: rr.RecordingStream, t: Times, *, pos_enu_m: np.ndarray, q: np.ndarray,
               rates_body_rad_s: np.ndarray, flight_mode: np.ndarray, armed: np.ndarray,
-              vehicle: VehicleDescription = DEFAULT_VEHICLE) -> None:
-    """VTVL_STATE rows: pose in 3-D, attitude, rates, position, altitude, mode, armed.
+              vehicle: VehicleDescription = DEFAULT_VEHICLE,
+              scene_rows: np.ndarray | None = None) -> None:
+    """VTVL_STATE rows: pose in 3-D, attitude, rates, position (and altitude), mode, armed.
 
     ``pos_enu_m[:, 2]`` is the telemetry altitude (CG height minus standing height).
+    ``scene_rows`` (a mask) picks the rows drawn in 3-D (None: all); every row is plotted.
     """
     pos = np.asarray(pos_enu_m, dtype=np.float64)
     scene = pos + np.array([0.0, 0.0, vehicle.standing_cg_height_m])
-    log_pose(rec, t, P.VEHICLE, pos_cg_enu_m=scene, q=q)
+    if scene_rows is None or scene_rows.any():
+        sel = slice(None) if scene_rows is None else scene_rows
+        log_pose(rec, _rows(t, scene_rows), P.VEHICLE, pos_cg_enu_m=scene[sel],
+                 q=np.asarray(q)[sel])
     log_attitude(rec, t, "estimate", q=q)
     log_body_rates(rec, t, "estimate", rates_body_rad_s)
     log_position(rec, t, "estimate", pos)
@@ -235,8 +285,8 @@ def mode_changes(flight_mode: np.ndarray, armed: np.ndarray, prev: tuple[int, in
     if len(mode) == 0:
         return np.zeros(0, dtype=np.int64), [], []
     pm = np.concatenate([[prev[0] if prev else -1], mode[:-1]])
-    pa = np.concatenate([[prev[1] if prev else -1], arm[:-1]])
-    idx = np.flatnonzero((mode != pm) | (arm != pa))
+    pa_ = np.concatenate([[prev[1] if prev else -1], arm[:-1]])
+    idx = np.flatnonzero((mode != pm) | (arm != pa_))
     texts, levels = [], []
     for i in idx.tolist():
         m = int(mode[i])
@@ -247,7 +297,7 @@ def mode_changes(flight_mode: np.ndarray, armed: np.ndarray, prev: tuple[int, in
         parts = []
         if mode[i] != pm[i]:
             parts.append(f"flight mode {name}")
-        if arm[i] != pa[i]:
+        if arm[i] != pa_[i]:
             parts.append("ARMED" if arm[i] else "DISARMED")
         texts.append(", ".join(parts))
         levels.append("WARN" if m == int(FlightMode.KILL) else "INFO")
@@ -261,8 +311,13 @@ def log_text(rec: rr.RecordingStream, entity: str, t: Times, texts: list[str],
         return
     if isinstance(levels, str):
         levels = [levels] * len(texts)
-    _send(rec, entity, t, lambda: rr.TextLog.columns(text=list(texts), level=list(levels)),
-          row=lambda i: rr.TextLog(texts[i], level=levels[i]))
+    if len(texts) <= ROW_MODE_MAX_ROWS:
+        for i in range(len(texts)):
+            _at(rec, t, i)
+            rec.log(entity, rr.TextLog(texts[i], level=levels[i]))
+        return
+    rec.send_columns(entity, indexes=t.columns(),
+                     columns=rr.TextLog.columns(text=list(texts), level=list(levels)))
 
 
 def log_trajectory(rec: rr.RecordingStream, pos_cg_enu_m: np.ndarray, *,
@@ -279,7 +334,8 @@ def log_trajectory(rec: rr.RecordingStream, pos_cg_enu_m: np.ndarray, *,
     if t is None:
         rec.log(entity, rr.LineStrips3D([pos]), static=True)
     else:
-        _send(rec, entity, t, rr.LineStrips3D.columns(strips=[pos]))
+        rec.send_columns(entity, indexes=t.columns(),
+                         columns=rr.LineStrips3D.columns(strips=[pos]))
 
 
 # --- actuators -------------------------------------------------------------------------
@@ -309,10 +365,23 @@ def servo_to_gimbal() -> geo.ServoToGimbal:
     return _SERVO_TO_GIMBAL
 
 
+def thrust_arrow_origins(vehicle: VehicleDescription = DEFAULT_VEHICLE
+                         ) -> tuple[np.ndarray, np.ndarray]:
+    """Body-frame origins of the TVC jet arrow (the gimbal, (1, 3)) and of the roll fans'
+    arrows (left at y_B = -arm, right at +arm, (2, 3)): fixed, so logged once as static
+    (:func:`groundstation.dashboard.blueprint.log_static`); rows carry only vectors."""
+    jet = np.array([[-vehicle.gimbal_below_cg_m, 0.0, 0.0]], dtype=np.float32)
+    arm = vehicle.roll_arm_m
+    fans = np.array([[FAN_STATION_X_M, -arm, 0.0], [FAN_STATION_X_M, arm, 0.0]],
+                    dtype=np.float32)
+    return jet, fans
+
+
 def log_actuators(rec: rr.RecordingStream, t: Times, *, tvc_cmd_rad: np.ndarray,
                   throttle: np.ndarray, pwm_us: np.ndarray,
                   scaling: ServoScaling = ServoScaling(),
-                  vehicle: VehicleDescription = DEFAULT_VEHICLE) -> None:
+                  vehicle: VehicleDescription = DEFAULT_VEHICLE,
+                  scene_rows: np.ndarray | None = None) -> None:
     """VTVL_ACTUATORS rows.
 
     Parameters
@@ -320,38 +389,46 @@ def log_actuators(rec: rr.RecordingStream, t: Times, *, tvc_cmd_rad: np.ndarray,
     tvc_cmd_rad : (N, 2) commanded gimbal (pitch, yaw).
     throttle : (N, 3) main, roll left, roll right, 0..1.
     pwm_us : (N, 5) main, TVC pitch, TVC yaw, roll left, roll right.
+    scene_rows : mask of the rows drawn in 3-D (None: all); every row is plotted.
     """
     cmd = np.asarray(tvc_cmd_rad, dtype=np.float64)
     thr = np.asarray(throttle, dtype=np.float64)
     pwm = np.asarray(pwm_us, dtype=np.float64)
     lut = servo_to_gimbal()
-    for k, axis in enumerate(("pitch", "yaw")):
+    tvc = np.empty((len(cmd), 6))
+    for k in range(2):   # pitch, yaw: [commanded, servo, gimbal]
         servo = scaling.servo_rad(pwm[:, 1 + k], k)
-        _scalars(rec, P.tvc(axis), t, np.stack([cmd[:, k], servo, lut(servo)], axis=1) * _DEG)
+        tvc[:, 3 * k] = cmd[:, k]
+        tvc[:, 3 * k + 1] = servo
+        tvc[:, 3 * k + 2] = lut(servo)
+    _scalars(rec, P.tvc(source="vehicle"), t, tvc * _DEG)
     _scalars(rec, P.THROTTLE, t, thr)
     _scalars(rec, P.PWM, t, pwm)
-    # 3-D: the main jet leaves the gimbal opposite the thrust direction (drawn on the jet
-    # side so it shows below the body); fan arrows are forces, tangential at the fans.
+    if scene_rows is not None:
+        if not scene_rows.any():
+            return
+        t, cmd, thr = t.select(scene_rows), cmd[scene_rows], thr[scene_rows]
+    log_thrust_arrows(rec, t, cmd, thr, vehicle)
+
+
+def log_thrust_arrows(rec: rr.RecordingStream, t: Times, tvc_cmd_rad: np.ndarray,
+                      throttle: np.ndarray,
+                      vehicle: VehicleDescription = DEFAULT_VEHICLE) -> None:
+    """3-D: the main jet leaves the gimbal opposite the thrust direction (drawn on the jet
+    side so it shows below the body); fan arrows are forces, tangential at the fans.
+    Lengths follow the thrust curve; the origins are static."""
+    cmd, thr = tvc_cmd_rad, throttle
     n = len(t)
     d = geo.thrust_direction_body(cmd[:, 0], cmd[:, 1])
     k_main = vehicle.main_thrust_curve_k
     frac = (1.0 - k_main) * thr[:, 0] + k_main * thr[:, 0] ** 2
-    jet = -d * (TVC_ARROW_FULL_M * frac)[:, None]
-    origin = np.tile([-vehicle.gimbal_below_cg_m, 0.0, 0.0], (n, 1))
-    jet, origin = jet.astype(np.float32), origin.astype(np.float32)
-    _send(rec, P.TVC_THRUST, t, lambda: rr.Arrows3D.columns(vectors=jet, origins=origin),
-          row=lambda i: rr.Arrows3D.from_fields(vectors=jet[i:i + 1], origins=origin[i:i + 1]))
+    _emit(rec, P.TVC_THRUST, t, [(_ARROW_VECTORS, -d * (TVC_ARROW_FULL_M * frac)[:, None])])
     fan_frac = (1.0 - k_main) * thr[:, 1:3] + k_main * thr[:, 1:3] ** 2
     s = 1.0 if vehicle.main_rotor_spin_sign >= 0 else -1.0
-    arm = vehicle.roll_arm_m
-    vec = np.zeros((n, 2, 3), dtype=np.float32)
+    vec = np.zeros((n, 2, 3))
     vec[:, 0, 2] = -s * FAN_ARROW_FULL_M * fan_frac[:, 0]   # left fan at y_B = -arm
     vec[:, 1, 2] = s * FAN_ARROW_FULL_M * fan_frac[:, 1]    # right fan at y_B = +arm
-    org = np.zeros((n, 2, 3), dtype=np.float32)
-    org[:, :, 0] = FAN_STATION_X_M
-    org[:, 0, 1], org[:, 1, 1] = -arm, arm
-    _send(rec, P.ROLL_FANS, t, lambda: rr.Arrows3D.columns(vectors=vec, origins=org),
-          row=lambda i: rr.Arrows3D.from_fields(vectors=vec[i], origins=org[i]))
+    _emit(rec, P.ROLL_FANS, t, [(_ARROW_VECTORS, vec)])
 
 
 def log_servo_outputs(rec: rr.RecordingStream, t: Times, pwm_us: np.ndarray) -> list[int]:
@@ -367,30 +444,36 @@ def log_servo_outputs(rec: rr.RecordingStream, t: Times, pwm_us: np.ndarray) -> 
 # --- controller and setpoints --------------------------------------------------------
 def log_controller(rec: rr.RecordingStream, t: Times, *, axis: np.ndarray, loop: np.ndarray,
                    setpoint: np.ndarray, terms: np.ndarray) -> None:
-    """VTVL_CONTROLLER rows: per (axis, loop) the [P, I, D, FF, output] terms, and for
-    the rate loop its setpoint as the body-rate setpoint (deg/s).
+    """VTVL_CONTROLLER rows: per (axis, loop) one row [P, I, D, FF, output, setpoint],
+    the terms in the loop's output unit, the setpoint in deg (angle loops), deg/s (rate
+    loops: the body-rate setpoint plots show it) or m (position loops).
 
-    ``terms`` is (N, 5) in the loop's output unit.
+    ``terms`` is (N, 5), ``setpoint`` (N,) in rad, rad/s or m.
     """
     axis = np.asarray(axis, dtype=np.int64)
     loop = np.asarray(loop, dtype=np.int64)
+    scale = np.where(loop == int(Loop.POSITION), 1.0, _DEG)
+    rows = np.concatenate([np.asarray(terms, dtype=np.float64),
+                           (np.asarray(setpoint, dtype=np.float64) * scale)[:, None]], axis=1)
     key = axis * 16 + loop
-    for k in np.unique(key).tolist():
+    keys = np.unique(key)
+    if len(keys) == 1:
+        a, lp = divmod(int(keys[0]), 16)
+        _scalars(rec, P.pid(_AXIS_NAMES.get(a, f"axis{a}"), _LOOP_NAMES.get(lp, f"loop{lp}")),
+                 t, rows)
+        return
+    for k in keys.tolist():
         a, lp = divmod(int(k), 16)
         sel = key == k
-        tk = t.select(sel)
-        an, ln = _AXIS_NAMES.get(a, f"axis{a}"), _LOOP_NAMES.get(lp, f"loop{lp}")
-        _scalars(rec, P.pid(an, ln), tk, np.asarray(terms)[sel])
-        if lp == int(Loop.RATE) and a in _RATE_OF_AXIS:
-            _scalars(rec, P.body_rate(_RATE_OF_AXIS[a], "setpoint"), tk,
-                     np.asarray(setpoint, dtype=np.float64)[sel] * _DEG)
+        _scalars(rec, P.pid(_AXIS_NAMES.get(a, f"axis{a}"), _LOOP_NAMES.get(lp, f"loop{lp}")),
+                 t.select(sel), rows[sel])
 
 
 def log_setpoint(rec: rr.RecordingStream, t: Times, *, q: np.ndarray, alt_m: np.ndarray,
                  east_m: np.ndarray, north_m: np.ndarray,
                  vehicle: VehicleDescription = DEFAULT_VEHICLE) -> None:
     """The vehicle's active setpoint (VTVL_SETPOINT with target_system 0): attitude
-    (the q in use), altitude, position, and its marker in 3-D."""
+    (the q in use), position [east, north, altitude], and its marker in 3-D."""
     q = geo.normalize_quat(q)
     log_attitude(rec, t, "setpoint", q=q)
     pos = np.stack([east_m, north_m, alt_m], axis=1).astype(np.float64)
@@ -402,25 +485,24 @@ def log_setpoint(rec: rr.RecordingStream, t: Times, *, q: np.ndarray, alt_m: np.
 # --- sensors, power ----------------------------------------------------------------
 def log_imu(rec: rr.RecordingStream, t: Times, gyro_rad_s: np.ndarray,
             accel_m_s2: np.ndarray) -> None:
-    """Raw IMU (body axes): gyro in deg/s, accelerometer in m/s^2."""
-    _scalars(rec, P.IMU_GYRO, t, np.asarray(gyro_rad_s) * _DEG)
-    _scalars(rec, P.IMU_ACCEL, t, accel_m_s2)
+    """Raw IMU (body axes): [gyro x, y, z in deg/s, accelerometer x, y, z in m/s^2]."""
+    _scalars(rec, P.IMU, t, np.concatenate([np.asarray(gyro_rad_s, dtype=np.float64) * _DEG,
+                                            np.asarray(accel_m_s2, dtype=np.float64)], axis=1))
 
 
 def log_tof(rec: rr.RecordingStream, t: Times, range_m: np.ndarray, valid: np.ndarray,
             q_at_sample: np.ndarray | None,
             vehicle: VehicleDescription = DEFAULT_VEHICLE) -> None:
-    """ToF: raw slant range, and (valid samples) the altitude it implies at the
-    estimated attitude (upright when ``q_at_sample`` is None)."""
+    """ToF rows [altitude implied at the estimated attitude (upright when
+    ``q_at_sample`` is None; NaN for an invalid sample), raw slant range]."""
     r = np.asarray(range_m, dtype=np.float64)
-    _scalars(rec, P.TOF_RANGE, t, r)
     ok = np.asarray(valid, dtype=bool) & np.isfinite(r)
-    if not ok.any():
-        return
-    q = (np.tile(np.array([np.sqrt(0.5), 0.0, -np.sqrt(0.5), 0.0]), (len(r), 1))
-         if q_at_sample is None else np.asarray(q_at_sample))
-    alt = geo.tof_altitude_m(r[ok], q[ok], vehicle)
-    _scalars(rec, P.altitude("tof"), t.select(ok), alt)
+    alt = np.full(len(r), np.nan)
+    if ok.any():
+        q = (np.tile(np.array([np.sqrt(0.5), 0.0, -np.sqrt(0.5), 0.0]), (len(r), 1))
+             if q_at_sample is None else np.asarray(q_at_sample))
+        alt[ok] = geo.tof_altitude_m(r[ok], q[ok], vehicle)
+    _scalars(rec, P.TOF, t, np.stack([alt, r], axis=1))
 
 
 def log_gnss(rec: rr.RecordingStream, t: Times, east_north_m: np.ndarray,
@@ -430,22 +512,19 @@ def log_gnss(rec: rr.RecordingStream, t: Times, east_north_m: np.ndarray,
     en = np.asarray(east_north_m, dtype=np.float64)
     _scalars(rec, P.position("gnss"), t, en)
     pts = np.concatenate([en, np.full((len(en), 1), vehicle.standing_cg_height_m)], axis=1)
-    pts = pts.astype(np.float32)
-    _send(rec, P.GNSS_FIXES, t, lambda: rr.Points3D.columns(positions=pts),
-          row=lambda i: rr.Points3D.from_fields(positions=pts[i:i + 1]))
+    _emit(rec, P.GNSS_FIXES, t, [(_POINT_POSITIONS, pts)])
 
 
 def log_battery(rec: rr.RecordingStream, t: Times, voltage_v: np.ndarray,
                 current_a: np.ndarray | None = None) -> None:
+    """Battery rows [voltage (V), current (A)] (NaN where unknown; rows knowing neither
+    are skipped)."""
     v = np.asarray(voltage_v, dtype=np.float64)
-    ok = np.isfinite(v)
+    c = np.full(len(v), np.nan) if current_a is None else np.asarray(current_a, np.float64)
+    rows = np.stack([v, c], axis=1)
+    ok = _any_finite_rows(rows)
     if ok.any():
-        _scalars(rec, P.BATTERY_VOLTAGE, t.select(ok), v[ok])
-    if current_a is not None:
-        c = np.asarray(current_a, dtype=np.float64)
-        ok = np.isfinite(c)
-        if ok.any():
-            _scalars(rec, P.BATTERY_CURRENT, t.select(ok), c[ok])
+        _scalars(rec, P.BATTERY, t if ok.all() else t.select(ok), rows[ok])
 
 
 # --- link, mirror, truth -----------------------------------------------------------
@@ -476,24 +555,27 @@ def log_truth(rec: rr.RecordingStream, t: Times, *, pos_cg_enu_m: np.ndarray, q:
               rates_body_rad_s: np.ndarray | None = None, alt_m: np.ndarray | None = None,
               gimbal_rad: np.ndarray | None = None, thrust_n: np.ndarray | None = None,
               battery_v: np.ndarray | None = None,
-              vehicle: VehicleDescription = DEFAULT_VEHICLE) -> None:
+              vehicle: VehicleDescription = DEFAULT_VEHICLE,
+              scene_rows: np.ndarray | None = None) -> None:
     """The simulator's true state (the ghost and the truth series).
 
     ``pos_cg_enu_m`` is the real CG position (z = CG height above the ground, as
     :class:`groundstation.sim.simulator.TruthState`); ``alt_m`` defaults to it minus the
     standing height. ``gimbal_rad`` (N, 2) pitch/yaw, ``thrust_n`` (N, 3) main/left/right.
+    ``scene_rows`` (a mask) picks the rows of the 3-D ghost (None: all).
     """
     pos = np.asarray(pos_cg_enu_m, dtype=np.float64)
-    log_pose(rec, t, P.TRUTH, pos_cg_enu_m=pos, q=q)
+    if scene_rows is None or scene_rows.any():
+        sel = slice(None) if scene_rows is None else scene_rows
+        log_pose(rec, _rows(t, scene_rows), P.TRUTH, pos_cg_enu_m=pos[sel],
+                 q=np.asarray(q)[sel])
     log_attitude(rec, t, "truth", q=q)
     if rates_body_rad_s is not None:
         log_body_rates(rec, t, "truth", rates_body_rad_s)
     alt = pos[:, 2] - vehicle.standing_cg_height_m if alt_m is None else alt_m
     log_position(rec, t, "truth", np.stack([pos[:, 0], pos[:, 1], alt], axis=1))
     if gimbal_rad is not None:
-        g = np.asarray(gimbal_rad, dtype=np.float64) * _DEG
-        _scalars(rec, P.tvc("pitch", "truth"), t, g[:, 0])
-        _scalars(rec, P.tvc("yaw", "truth"), t, g[:, 1])
+        _scalars(rec, P.tvc(source="truth"), t, np.asarray(gimbal_rad, dtype=np.float64) * _DEG)
     if thrust_n is not None:
         _scalars(rec, P.THRUST_TRUTH, t, thrust_n)
     if battery_v is not None:

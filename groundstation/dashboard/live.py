@@ -42,6 +42,10 @@ LINK_STATS_INTERVAL_S = 1.0
 TRAJECTORY_INTERVAL_S = 1.0
 TRAJECTORY_POINT_S = 0.1
 TRAJECTORY_MAX_POINTS = 3000
+#: The 3-D scene (poses, thrust arrows) is drawn at most this often [s of vehicle time]:
+#: 30 Hz is plenty for eyes, and every drawn row costs the SDK ~40 us; the time series
+#: keep every sample.
+SCENE_MIN_INTERVAL_S = 1.0 / 30.0
 _SEVERITY_LEVEL = ["CRITICAL", "CRITICAL", "CRITICAL", "ERROR", "WARN", "INFO", "INFO", "DEBUG"]
 
 #: ``hook(kind, vehicle_times_s)`` after each batch of ``kind`` was handed to Rerun.
@@ -84,6 +88,7 @@ class LiveDashboard:
         self._traj_sent_wall = 0.0
         self._last_q: tuple[float, float, float, float] | None = None
         self._stats_next_wall = 0.0
+        self._scene_last_s: dict[str, float] = {}
         self._closed = False
         self.batches_logged = 0
         self.samples_logged = 0
@@ -261,7 +266,8 @@ class LiveDashboard:
         armed = np.array([int(s.armed) for s in d])
         ch.log_state(self.rec, t, pos_enu_m=pos, q=q,
                      rates_body_rad_s=np.array([s.rates_body_rad_s for s in d]),
-                     flight_mode=mode, armed=armed, vehicle=self.vehicle)
+                     flight_mode=mode, armed=armed, vehicle=self.vehicle,
+                     scene_rows=self._scene_rows(P.VEHICLE, t.vehicle_s))
         idx, texts, levels = ch.mode_changes(mode, armed, self._prev_mode)
         if len(idx):
             sel = np.zeros(len(d), dtype=bool)
@@ -279,7 +285,7 @@ class LiveDashboard:
                                for a in d]),
             pwm_us=np.array([(a.main_pwm_us, a.tvc_pitch_pwm_us, a.tvc_yaw_pwm_us,
                               a.roll_left_pwm_us, a.roll_right_pwm_us) for a in d]),
-            vehicle=self.vehicle)
+            vehicle=self.vehicle, scene_rows=self._scene_rows(P.TVC_THRUST, t.vehicle_s))
 
     def _flush_ControllerRecord(self, t: ch.Times, d: list[codec.ControllerRecord]) -> None:
         ch.log_controller(self.rec, t, axis=np.array([int(c.axis) for c in d]),
@@ -336,9 +342,11 @@ class LiveDashboard:
         ch.log_attitude(self.rec, t, "estimate", q=q)
         ch.log_body_rates(self.rec, t, "estimate", np.array([a.rates_body_rad_s for a in d]))
         pos = getattr(self, "_last_std_pos", (0.0, 0.0, 0.0))
-        scene = np.tile(np.array(pos) + np.array([0, 0, self.vehicle.standing_cg_height_m]),
-                        (len(d), 1))
-        ch.log_pose(self.rec, t, P.VEHICLE, pos_cg_enu_m=scene, q=q)
+        rows = self._scene_rows(P.VEHICLE, t.vehicle_s)
+        if rows.any():
+            scene = np.tile(np.array(pos) + np.array([0, 0, self.vehicle.standing_cg_height_m]),
+                            (int(rows.sum()), 1))
+            ch.log_pose(self.rec, t.select(rows), P.VEHICLE, pos_cg_enu_m=scene, q=q[rows])
         self._last_q = tuple(q[-1])
 
     def _flush_LocalPosition(self, t: ch.Times, d: list[codec.LocalPosition]) -> None:
@@ -393,7 +401,8 @@ class LiveDashboard:
                      gimbal_rad=None if gp is None or gy is None else np.stack([gp, gy], 1),
                      thrust_n=None if tm is None or tl is None or tr is None
                      else np.stack([tm, tl, tr], 1),
-                     battery_v=col("battery_v"), vehicle=self.vehicle)
+                     battery_v=col("battery_v"), vehicle=self.vehicle,
+                     scene_rows=self._scene_rows(P.TRUTH, t.vehicle_s))
         if not hasattr(self, "_truth_traj"):
             self._truth_traj: deque = deque(maxlen=TRAJECTORY_MAX_POINTS)
             self._truth_last_s = -math.inf
@@ -421,6 +430,20 @@ class LiveDashboard:
             rows = [x for x in d if x[0] == entity]
             ch.log_text(self.rec, entity, t.select(sel), [x[1] for x in rows],
                         [x[2] for x in rows])
+
+    # ------------------------------------------------------------------ 3-D rate
+    def _scene_rows(self, entity: str, times_s: np.ndarray) -> np.ndarray:
+        """Mask of the rows of ``entity`` to draw in 3-D: each at least
+        :data:`SCENE_MIN_INTERVAL_S` after the last one drawn (a clock that goes back,
+        a rebooted vehicle, starts over)."""
+        last = self._scene_last_s.get(entity, -math.inf)
+        keep = np.zeros(len(times_s), dtype=bool)
+        for i, ts in enumerate(times_s.tolist()):
+            if ts - last >= SCENE_MIN_INTERVAL_S or ts < last:
+                keep[i] = True
+                last = ts
+        self._scene_last_s[entity] = last
+        return keep
 
     # ------------------------------------------------------------------ trajectory
     def _add_trajectory(self, times_s: np.ndarray, scene_pos: np.ndarray) -> None:

@@ -59,6 +59,15 @@ class Entity:
         return [v for v in self.cols.get(component, []) if v is not None]
 
 
+def line(temporal: dict[str, Entity], series, t_s: float | None = None):
+    """The values of one plotted line (a :class:`groundstation.dashboard.paths.Series`):
+    every row's, or the one at vehicle time ``t_s``."""
+    ent = temporal["/" + series.path]
+    if t_s is not None:
+        return ent.at(t_s)[series.index]
+    return [v[series.index] for v in ent.values()]
+
+
 def read_rrd(path: str | Path) -> tuple[dict[str, Entity], dict[str, list[str]], int]:
     """(temporal entities by path, static components by path, number of blueprints)."""
     reader = RrdReader(path)

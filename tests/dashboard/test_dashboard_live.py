@@ -9,7 +9,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 import rerun as rr
-from dashkit import read_rrd
+from dashkit import line, read_rrd
 
 from groundstation.dashboard import geometry as geo
 from groundstation.dashboard import paths as P
@@ -57,9 +57,10 @@ def logs(tmp_path_factory):
     return read_rrd(d / "live.rrd")[0], read_rrd(d / "replay.rrd")[0], q_truth
 
 
-@pytest.mark.parametrize("path", [P.attitude("pitch", "estimate"), P.PWM, P.pid("yaw", "rate"),
-                                  P.tvc("yaw"), P.altitude("tof"), P.IMU_GYRO,
-                                  P.position("setpoint"), P.BATTERY_VOLTAGE])
+@pytest.mark.parametrize("path", [P.attitude(source="estimate"), P.body_rate(source="estimate"),
+                                  P.PWM, P.pid("yaw", "rate"), P.pid("roll", "angle"),
+                                  P.tvc(source="vehicle"), P.TOF, P.IMU,
+                                  P.position("estimate"), P.position("setpoint"), P.BATTERY])
 def test_live_draws_what_replay_draws(logs, path):
     live, replay, _ = logs
     a, b = live["/" + path], replay["/" + path]
@@ -74,11 +75,14 @@ def test_truth_ghost_and_series(logs):
     xyzw = pose.values("Transform3D:quaternion")[0][0]
     assert xyzw == pytest.approx(list(geo.to_rerun_xyzw(np.array(q_truth))), abs=1e-6)
     assert pose.values("Transform3D:translation")[0][0] == pytest.approx([0.1, 0.2, 1.0])
-    roll = live["/" + P.attitude("roll", "truth")].values()[0][0]
+    roll = line(live, P.attitude_series("roll", "truth"))[0]
     assert roll == pytest.approx(math.degrees(0.1), abs=1e-9)
-    assert live["/" + P.tvc("pitch", "truth")].values()[0][0] == pytest.approx(
+    assert line(live, P.tvc_series("pitch", source="truth"))[0] == pytest.approx(
         math.degrees(0.02))
-    assert live["/" + P.altitude("truth")].values()[0][0] == pytest.approx(0.45)
+    assert line(live, P.tvc_series("yaw", source="truth"))[0] == pytest.approx(
+        math.degrees(-0.01))
+    assert line(live, P.altitude_series("truth"))[0] == pytest.approx(0.45)
+    assert line(live, P.body_rate_series("q", "truth"))[0] == pytest.approx(math.degrees(0.1))
     assert len(live["/" + P.TRUTH_TRAJECTORY].t) >= 1
 
 

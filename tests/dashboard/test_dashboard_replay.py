@@ -11,7 +11,7 @@ import math
 import numpy as np
 import pytest
 import rerun as rr
-from dashkit import read_rrd
+from dashkit import line, read_rrd
 
 from groundstation.dashboard import paths as P
 from groundstation.dashboard.demo_log import BOOT_S, DemoProfile, write_demo_tlog
@@ -55,12 +55,13 @@ def test_dashboard_entities_present(demo):
                 P.body_rate("q", "estimate"), P.body_rate("q", "setpoint"), P.tvc("pitch"),
                 P.THROTTLE, P.PWM, P.altitude("tof"), P.altitude("estimate"),
                 P.position("estimate"), P.position("gnss"), P.pid("pitch", "rate"),
-                P.pid("altitude", "position"), P.BATTERY_VOLTAGE, P.LINK_RATE, P.LINK_LOSS,
-                P.LINK_LATENCY, P.IMU_GYRO, P.FLIGHT_STATE, P.LOG_STATUS, P.LOG_EVENTS]
+                P.pid("altitude", "position"), P.BATTERY, P.LINK_RATE, P.LINK_LOSS,
+                P.LINK_LATENCY, P.IMU, P.FLIGHT_STATE, P.LOG_STATUS, P.LOG_EVENTS]
     missing = [p for p in expected if "/" + p not in temporal]
     assert not missing
     # styling and the scene are static, logged once
-    assert "SeriesLines:names" in static["/" + P.attitude("roll", "estimate")]
+    assert "SeriesLines:names" in static["/" + P.attitude(source="estimate")]
+    assert "Arrows3D:origins" in static["/" + P.TVC_THRUST]   # rows carry only vectors
     assert "Cylinders3D:lengths" in static["/" + P.VEHICLE_BODY]
     assert summary.attitude_source == "VTVL_STATE" and not summary.warnings
     # the standard duplicates of our own messages are not drawn twice
@@ -73,8 +74,8 @@ def test_attitude_and_pose_match_the_log(demo):
     t = st.time_us * 1e-6
     want = np.degrees(display_angles(st.q))
     for k, axis in enumerate(P.AXES):
-        got = temporal["/" + P.attitude(axis, "estimate")].at(t)
-        assert got[0] == pytest.approx(want[k], abs=1e-6)   # q normalised for display
+        got = line(temporal, P.attitude_series(axis, "estimate"), t)
+        assert got == pytest.approx(want[k], abs=1e-6)   # q normalised for display
     # and the profile the log was written from (float32 on the wire)
     assert np.degrees(prof.display_angles_rad(t)) == pytest.approx(want, abs=1e-4)
     tr = temporal["/" + P.VEHICLE]
@@ -86,7 +87,7 @@ def test_attitude_and_pose_match_the_log(demo):
     assert pos == pytest.approx([st.pos_enu_m[0], st.pos_enu_m[1],
                                  st.pos_enu_m[2] + DEFAULT_VEHICLE.standing_cg_height_m], abs=1e-6)
     # receive timeline = the tlog stamp
-    ent = temporal["/" + P.attitude("roll", "estimate")]
+    ent = temporal["/" + P.attitude(source="estimate")]
     i = ent.t.index(pytest.approx(t, abs=1e-9))
     assert ent.recv[i] == pytest.approx(1.7e9 + (t - BOOT_S) + 0.002, abs=1e-6)
 
@@ -102,7 +103,7 @@ def test_pwm_throttle_tvc_match_the_log(demo):
     thr = temporal["/" + P.THROTTLE].at(t)
     assert thr == pytest.approx([a.main_throttle, a.roll_left_throttle, a.roll_right_throttle],
                                 abs=1e-7)
-    cmd, servo, gimbal = temporal["/" + P.tvc("pitch")].at(t)
+    cmd, servo, gimbal = (line(temporal, P.tvc_series("pitch", q), t) for q in P.TVC_QUANTITIES)
     assert cmd == pytest.approx(math.degrees(a.tvc_pitch_cmd_rad), abs=1e-5)
     assert servo == pytest.approx((a.tvc_pitch_pwm_us - 1500) / (1000 / 180), abs=1e-9)
     from groundstation.gnc_mirror.linkage import gimbal_from_servo_rad
@@ -116,18 +117,24 @@ def test_pid_rate_setpoint_tof_battery_text(demo):
     c = _first(decoded, codec.ControllerRecord, lambda c: c.axis == 1 and c.loop == 1, skip=33)
     t = c.time_us * 1e-6
     assert temporal["/" + P.pid("pitch", "rate")].at(t) == pytest.approx(
-        [c.p, c.i, c.d, c.ff, c.output], abs=1e-7)
-    assert temporal["/" + P.body_rate("q", "setpoint")].at(t)[0] == pytest.approx(
+        [c.p, c.i, c.d, c.ff, c.output, math.degrees(c.setpoint)], abs=1e-5)
+    a = _first(decoded, codec.ControllerRecord, lambda c: c.axis == 3 and c.loop == 2, skip=5)
+    assert temporal["/" + P.pid("altitude", "position")].at(a.time_us * 1e-6)[-1] == \
+        pytest.approx(a.setpoint, abs=1e-6)   # position loops: metres, not converted
+    assert line(temporal, P.body_rate_series("q", "setpoint"), t) == pytest.approx(
         math.degrees(c.setpoint), abs=1e-5)
     tof = _first(decoded, codec.TofRange, skip=77)
     t = tof.time_us * 1e-6
     states = [s for s in decoded if isinstance(s, codec.VehicleState) and s.time_us < tof.time_us]
     nav = Navigator.from_vehicle(DEFAULT_VEHICLE)
     want = nav.tof_altitude_m(tof.range_m, states[-1].q)
-    assert temporal["/" + P.altitude("tof")].at(t)[0] == pytest.approx(want, abs=1e-6)
+    assert line(temporal, P.altitude_series("tof"), t) == pytest.approx(want, abs=1e-6)
+    assert line(temporal, P.TOF_RANGE, t) == pytest.approx(tof.range_m, abs=1e-6)
     pw = _first(decoded, codec.Power, skip=5)
-    assert temporal["/" + P.BATTERY_VOLTAGE].at(pw.time_us * 1e-6)[0] == pytest.approx(
+    assert line(temporal, P.BATTERY_VOLTAGE, pw.time_us * 1e-6) == pytest.approx(
         pw.voltage_v, abs=1e-6)
+    assert line(temporal, P.BATTERY_CURRENT, pw.time_us * 1e-6) == pytest.approx(
+        pw.current_a, abs=1e-6)
     texts = temporal["/" + P.LOG_STATUS].values("TextLog:text")
     assert [x[0] for x in texts] == ["armed", "mode ALT_HOLD", "mode LAND"]
     events = [x[0] for x in temporal["/" + P.LOG_EVENTS].values("TextLog:text")]
@@ -150,7 +157,7 @@ def test_common_dialect_aircraft_log(tmp_path):
     att = [m for m in decoded if m.get_type() == "ATTITUDE"][17]
     t = att.time_boot_ms * 1e-3
     for k, axis in enumerate(P.AXES):
-        got = temporal["/" + P.attitude(axis, "estimate")].at(t)[0]
+        got = line(temporal, P.attitude_series(axis, "estimate"), t)
         assert got == pytest.approx(math.degrees((att.roll, att.pitch, att.yaw)[k]), abs=1e-5)
     # the 3-D pose is the same rotation, in ENU
     q_enu = from_ned_quat(from_euler_zyx(att.roll, att.pitch, att.yaw))
@@ -164,7 +171,7 @@ def test_common_dialect_aircraft_log(tmp_path):
     so = [m for m in decoded if m.get_type() == "SERVO_OUTPUT_RAW"][3]
     assert temporal["/" + P.SERVO_OUTPUTS].at(so.time_usec * 1e-6) == [
         so.servo1_raw, so.servo2_raw, so.servo3_raw, so.servo4_raw, so.servo5_raw]
-    volts = [v[0] for v in temporal["/" + P.BATTERY_VOLTAGE].values()]
+    volts = line(temporal, P.BATTERY_VOLTAGE)
     assert volts[0] == pytest.approx(33.2, abs=1e-3)   # BATTERY_STATUS cell sum
     assert "/" + P.LOG_STATUS in temporal
     notes = [x[0] for x in temporal["/" + P.LOG_REPLAY].values("TextLog:text")]
@@ -188,7 +195,7 @@ def test_damaged_log_replays_with_warnings(tmp_path):
     notes = [x[0] for x in temporal["/" + P.LOG_REPLAY].values("TextLog:text")]
     assert any("truncated" in n for n in notes)
     # what survived is there
-    assert len(temporal["/" + P.attitude("roll", "estimate")].t) > 100
+    assert len(temporal["/" + P.attitude(source="estimate")].t) > 100
 
 
 def test_paced_replay_logs_the_same_rows(tmp_path):

@@ -20,6 +20,7 @@ from dashkit import read_rrd
 from typer.testing import CliRunner
 
 from groundstation.commands.main import app
+from groundstation.dashboard import paths as P
 
 SCREENSHOT = Path(os.environ.get("VTVL_SCREENSHOT_DIR", "/tmp")) / "vtvl_sim_web.png"
 
@@ -34,8 +35,8 @@ def test_sim_records_tlog_and_rrd_with_the_truth_ghost(tmp_path, monkeypatch):
     assert "127.0.0.1" in out.stderr  # no display: the web viewer, on loopback
     assert f"recording: {rrd}" in out.stdout
     entities = {e.lstrip("/") for e in read_rrd(rrd)[0]}
-    for path in ("world/vehicle", "world/truth", "timeseries/attitude/pitch/estimate",
-                 "timeseries/attitude/pitch/truth", "timeseries/edf/pwm"):
+    for path in (P.VEHICLE, P.TRUTH, P.attitude(source="estimate"), P.attitude(source="truth"),
+                 P.PWM):
         assert any(e == path or e.startswith(path + "/") for e in entities), path
     assert tlog.stat().st_size > 50_000
 
