@@ -10,9 +10,17 @@ The paper calibrates "with the sensor at rest on the ground" before flight (sect
   pad's slope plus the IMU's mounting error, which the pre-arm tilt check can allow for;
 * "not at rest" rejection: a sample whose gyro magnitude exceeds ``gyro_rest_max_rad_s``
   (must exceed the largest expected bias: 1 deg/s, VEHICLE.md), whose accel magnitude is
-  off g by more than ``accel_rest_tol_m_s2``, or whose accel direction moved from the
-  running mean by more than ``accel_dir_tol_rad``, restarts the accumulation. The
-  calibration is done after ``samples_required`` consecutive accepted samples.
+  off g by more than ``accel_g_tol_m_s2`` or off the running mean's magnitude by more
+  than ``accel_rest_tol_m_s2``, or whose accel direction moved from the running mean by
+  more than ``accel_dir_tol_rad``, restarts the accumulation. The calibration is done
+  after ``samples_required`` consecutive accepted samples.
+
+  The magnitude is judged against the running mean, not against g: an MPU-9250 reads
+  gravity with its scale error and offset (VEHICLE.md "Avionics"; +-3 % scale is 0.3
+  m/s^2), and measured against g a -3 % part sat 0.3 m/s^2 from the 0.5 m/s^2 limit,
+  where the 0.065 m/s^2 of sample noise crossed it every few hundred samples and the
+  calibration restarted until after arming time (campaign seed 31 never took off).
+  Against g only a gross limit (15 %) remains.
 
 Pure accumulation in plain floats; the scheduler feeds one sample per fast-loop step.
 """
@@ -35,7 +43,9 @@ class RestCalibrator:
     gyro_rest_max_rad_s
         Largest gyro magnitude accepted as "at rest", rad/s.
     accel_rest_tol_m_s2
-        Largest ``| |a| - g |`` accepted, m/s^2.
+        Largest ``| |a| - |running mean| |`` accepted, m/s^2.
+    accel_g_tol_m_s2
+        Largest ``| |a| - g |`` accepted, m/s^2 (gross: beyond any scale error).
     accel_dir_tol_rad
         Largest angle between a sample's accel direction and the running mean, rad.
     gyro_dev_max_rad_s
@@ -59,7 +69,8 @@ class RestCalibrator:
                  accel_rest_tol_m_s2: float = 0.5,
                  accel_dir_tol_rad: float = math.radians(5.0),
                  gyro_dev_max_rad_s: float = math.radians(1.5),
-                 gravity_m_s2: float = 9.80665) -> None:
+                 gravity_m_s2: float = 9.80665,
+                 accel_g_tol_m_s2: float = 1.5) -> None:
         if samples_required < 1:
             raise ValueError("samples_required must be >= 1")
         self.samples_required = int(samples_required)
@@ -68,6 +79,7 @@ class RestCalibrator:
         self.accel_dir_tol_rad = float(accel_dir_tol_rad)
         self.gyro_dev_max_rad_s = float(gyro_dev_max_rad_s)
         self.gravity_m_s2 = float(gravity_m_s2)
+        self.accel_g_tol_m_s2 = float(accel_g_tol_m_s2)
         self.restarts = 0
         self.last_reason = ""
         self._clear()
@@ -99,7 +111,7 @@ class RestCalibrator:
         if gn > self.gyro_rest_max_rad_s:
             return f"rotating {math.degrees(gn):.1f} deg/s"
         an = math.sqrt(ax * ax + ay * ay + az * az)
-        if abs(an - self.gravity_m_s2) > self.accel_rest_tol_m_s2:
+        if abs(an - self.gravity_m_s2) > self.accel_g_tol_m_s2:
             return f"accelerating: |a| = {an:.2f} m/s^2"
         if self.count > 0:
             c = 1.0 / self.count
@@ -109,6 +121,8 @@ class RestCalibrator:
                 return f"gyro moved {math.degrees(dg):.2f} deg/s from its mean"
             mx, my, mz = self._a[0] * c, self._a[1] * c, self._a[2] * c
             mn = math.sqrt(mx * mx + my * my + mz * mz)
+            if abs(an - mn) > self.accel_rest_tol_m_s2:
+                return f"accelerating: |a| = {an:.2f} m/s^2 (mean {mn:.2f})"
             cosang = (ax * mx + ay * my + az * mz) / (an * mn)
             ang = math.acos(max(-1.0, min(1.0, cosang)))
             if ang > self.accel_dir_tol_rad:

@@ -226,6 +226,11 @@ class AltitudeController:
                            out_min=p["THR_MIN"], out_max=p["THR_MAX"])
         self.thr_min, self.thr_max = p["THR_MIN"], p["THR_MAX"]
 
+    def set_thrust_max(self, thrust_max: float) -> None:
+        """Upper thrust clamp (THR_MAX; FS_THR_MAX once thrust is lost, modes.py)."""
+        self.thr_max = thrust_max
+        self.pid.set_limits(self.thr_min, thrust_max)
+
     def reset(self) -> None:
         self.pid.reset()
 

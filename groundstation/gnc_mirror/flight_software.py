@@ -45,7 +45,14 @@ from .control import (
 from .enums import Axis, EstimatorFlags, Failsafe, FlightMode, Loop, Saturation, SetpointMask
 from .geo import enu_from_geodetic
 from .mixer import Mixer, MixerOutput
-from .modes import FLYING_MODES, FailsafeMonitor, PrearmInputs, check_mode_change, prearm_failures
+from .modes import (
+    FLYING_MODES,
+    FailsafeMonitor,
+    PrearmInputs,
+    ThrustLossDetector,
+    check_mode_change,
+    prearm_failures,
+)
 from .navigation import Navigator
 from .params import ParamTable
 from .pid import PidInfo
@@ -131,6 +138,8 @@ class FlightState:
     east_info: PidInfo = field(default_factory=PidInfo)
     north_info: PidInfo = field(default_factory=PidInfo)
     outer_saturation: int = 0                                # TILT_SETPOINT bit
+    thrust_lost: bool = False            # thrust-loss failsafe tripped (until disarm)
+    spooling_down: bool = False          # LAND: touched down, main fan ramping to zero
     actuators: MixerOutput = field(default_factory=MixerOutput)
     # timing of the inputs (vehicle us), None = never
     last_imu_us: int | None = None
@@ -194,6 +203,7 @@ class FlightSoftware:
         self.position = PositionController()
         self.mixer = Mixer(self.params, vehicle)
         self.failsafe = FailsafeMonitor(self.params)
+        self.thrust_loss = ThrustLossDetector(self.params)
         self._flying = False
         self._build_estimators()
         self._apply_params()
@@ -201,6 +211,8 @@ class FlightSoftware:
         self._prev_imu_sample_us: int | None = None
         self._conv_since_us: int | None = None
         self._land_since_us: int | None = None
+        self._spool_since_us = 0
+        self._spool_from_thrust = 0.0
         self._pending_tof: TofSample | None = None
         self._pending_gnss: GnssSample | None = None
         self._pending_power: PowerSample | None = None
@@ -251,11 +263,23 @@ class FlightSoftware:
         self.position.configure(p)
         self.mixer.configure(p)
         self.failsafe.configure(p)
+        self.thrust_loss.configure(p)
+        self._apply_thrust_limit()
         self._imu_timeout_us = p["FS_IMU_TIMEOUT"] * 1e6
         self._link_timeout_us = p["FS_LINK_TIMEOUT"] * 1e6
         self._cos_conv = math.cos(p["AHRS_CONV_ERR"])
         self._conv_time_us = p["AHRS_CONV_TIME"] * 1e6
         self._params_version = p.version
+
+    def _apply_thrust_limit(self) -> None:
+        """Main thrust clamp of the altitude loop and the mixer: THR_MAX, or once the
+        thrust-loss failsafe has tripped the larger of THR_MAX and FS_THR_MAX."""
+        p = self.params
+        lim = p["THR_MAX"]
+        if self.state.thrust_lost and p["FS_THR_MAX"] > lim:
+            lim = p["FS_THR_MAX"]
+        self.altitude.set_thrust_max(lim)
+        self.mixer.set_thrust_max(lim)
 
     def _estimator_gains(self) -> None:
         """Accelerometer trust of the AHRS: the paper's on the ground, low in flight.
@@ -417,6 +441,10 @@ class FlightSoftware:
         if mode in (FlightMode.DISARMED, FlightMode.KILL):
             st.actuators = self.mixer.safe()
             st.thrust_sp = 0.0
+            if st.thrust_lost:
+                st.thrust_lost = False
+                self._apply_thrust_limit()
+            self.thrust_loss.reset()
         entering_flight = mode in FLYING_MODES and old not in FLYING_MODES
         if entering_flight:
             self.attitude.reset()
@@ -433,6 +461,7 @@ class FlightSoftware:
         if mode == FlightMode.LAND:
             sp.alt_m = st.alt_m
             self._land_since_us = None
+        st.spooling_down = False     # a spool-down belongs to the LAND it started in
         self._event(severity, text)
 
     # ------------------------------------------------------------------ the loop
@@ -621,46 +650,116 @@ class FlightSoftware:
         if mode == FlightMode.ATTITUDE:
             st.q_sp = sp.q
             st.thrust_sp = min(sp.throttle, self.params["THR_MAX"])
+        elif mode == FlightMode.LAND and st.spooling_down:
+            self._spool_down(now_us)
         elif mode in (FlightMode.ALT_HOLD, FlightMode.POS_HOLD, FlightMode.LAND):
-            # LAND near the ground (altitude below LAND_ALT_DET: legs touching or about
-            # to): level, no position loop. Tilting the thrust with the legs on the pad
-            # drags the vehicle sideways and trips it over its legs.
-            near_ground = mode == FlightMode.LAND and st.alt_m < self.params["LAND_ALT_DET"]
-            if mode == FlightMode.LAND:
-                sp.alt_m = max(-0.5, sp.alt_m - self.params["LAND_SPEED"] * dts)
-            if near_ground:
-                self.position.reset()
-                st.tilt_sp_en_rad = (0.0, 0.0)
-                st.q_sp = from_display_angles(sp.roll_rad, 0.0, 0.0)
-            elif mode == FlightMode.POS_HOLD or (mode == FlightMode.LAND and nav.gnss_valid):
-                (te, tn), (st.east_info, st.north_info), sat = self.position.update(
-                    (sp.east_m, sp.north_m), (st.pos_enu_m[0], st.pos_enu_m[1]),
-                    (st.vel_enu_m_s[0], st.vel_enu_m_s[1]), dts)
-                st.tilt_sp_en_rad = (te, tn)
-                if sat:
-                    st.outer_saturation = int(Saturation.TILT_SETPOINT)
-                st.q_sp = attitude_from_tilt(te, tn, sp.roll_rad)
-            elif mode == FlightMode.LAND:
-                st.q_sp = from_display_angles(sp.roll_rad, 0.0, 0.0)
-            else:
-                st.q_sp = sp.q
-            st.thrust_sp, st.alt_info, _ = self.altitude.update(
-                sp.alt_m, st.alt_m, st.climb_m_s, st.tilt_rad, dts)
-            if mode == FlightMode.LAND:
-                self._touchdown(now_us)
+            self._altitude_modes(now_us, mode)
         else:
             st.q_sp = sp.q
             st.thrust_sp = 0.0
         # the roll fans' reachable range follows the thrust (one-directional authority)
         self.attitude.set_roll_limits(*self.mixer.roll_limits(st.thrust_sp))
 
+    def _altitude_modes(self, now_us: int, mode: FlightMode) -> None:
+        """Outer loops of ALT_HOLD, POS_HOLD and LAND (slow loop): attitude setpoint,
+        altitude -> thrust, the thrust-loss check, LAND's descent and touchdown."""
+        st = self.state
+        nav = self.nav
+        sp = st.setpoint
+        p = self.params
+        dts = self._dt_slow_s
+        # LAND near the ground (altitude below LAND_ALT_DET: legs touching or about to),
+        # and any LAND once thrust is lost: level, no position loop. Tilting the thrust
+        # with the legs on the pad drags the vehicle sideways and trips it over its legs;
+        # without enough thrust every degree of tilt is vertical thrust given away.
+        level = mode == FlightMode.LAND and (st.alt_m < p["LAND_ALT_DET"] or st.thrust_lost)
+        if mode == FlightMode.LAND:
+            if st.thrust_lost and st.alt_m < sp.alt_m:
+                # never above the vehicle: the climb-rate (D) term alone asks for full
+                # thrust while sinking, and nothing pushes up again once on the pad
+                sp.alt_m = st.alt_m
+            sp.alt_m = max(-0.5, sp.alt_m - self._land_speed_m_s() * dts)
+        if level:
+            self.position.reset()
+            st.tilt_sp_en_rad = (0.0, 0.0)
+            st.q_sp = from_display_angles(sp.roll_rad, 0.0, 0.0)
+        elif mode == FlightMode.POS_HOLD or (mode == FlightMode.LAND and nav.gnss_valid):
+            (te, tn), (st.east_info, st.north_info), sat = self.position.update(
+                (sp.east_m, sp.north_m), (st.pos_enu_m[0], st.pos_enu_m[1]),
+                (st.vel_enu_m_s[0], st.vel_enu_m_s[1]), dts)
+            st.tilt_sp_en_rad = (te, tn)
+            if sat:
+                st.outer_saturation = int(Saturation.TILT_SETPOINT)
+            st.q_sp = attitude_from_tilt(te, tn, sp.roll_rad)
+        elif mode == FlightMode.LAND:
+            st.q_sp = from_display_angles(sp.roll_rad, 0.0, 0.0)
+        else:
+            st.q_sp = sp.q
+        st.thrust_sp, st.alt_info, _ = self.altitude.update(
+            sp.alt_m, st.alt_m, st.climb_m_s, st.tilt_rad, dts)
+        if self.thrust_loss.update(now_us, mode, st.thrust_sp, self.altitude.thr_max,
+                                   st.alt_m, sp.alt_m, st.climb_m_s, st.tilt_rad):
+            self._thrust_lost(mode)
+        elif mode == FlightMode.LAND:
+            self._touchdown(now_us)
+
+    def _land_speed_m_s(self) -> float:
+        """LAND's descent rate: LAND_SPEED, LAND_SPEED_LOW below LAND_SLOW_ALT (the last
+        decimetres, where the ToF measures best): a softer contact, less vertical speed
+        in the touchdown's 3-D speed (README "Flight performance")."""
+        p = self.params
+        return p["LAND_SPEED_LOW"] if self.state.alt_m < p["LAND_SLOW_ALT"] else \
+            p["LAND_SPEED"]
+
+    def _thrust_lost(self, mode: FlightMode) -> None:
+        """Thrust-loss failsafe (modes.ThrustLossDetector tripped): land level with the
+        thrust limit raised to FS_THR_MAX -- the best controlled descent a weak main fan
+        allows -- and say so."""
+        st = self.state
+        st.thrust_lost = True
+        self._apply_thrust_limit()
+        text = "failsafe: thrust lost (saturated while sinking), landing"
+        if mode != FlightMode.LAND:
+            self._set_mode(FlightMode.LAND, text, Severity.CRITICAL)
+        else:
+            self._event(Severity.CRITICAL, text)
+
     def _touchdown(self, now_us: int) -> None:
+        """Land detect: altitude below LAND_ALT_DET with |climb| < 0.1 m/s for
+        LAND_DET_TIME. Then the main fan spools down over LAND_SPOOL_TIME (0: disarm at
+        once)."""
         st = self.state
         p = self.params
         if st.alt_m < p["LAND_ALT_DET"] and abs(st.climb_m_s) < 0.1:
             if self._land_since_us is None:
                 self._land_since_us = now_us
             if now_us - self._land_since_us >= p["LAND_DET_TIME"] * 1e6:
-                self._set_mode(FlightMode.DISARMED, "landed: disarmed")
+                if p["LAND_SPOOL_TIME"] > 0.0:
+                    st.spooling_down = True
+                    self._spool_since_us = now_us
+                    self._spool_from_thrust = st.thrust_sp
+                else:
+                    self._set_mode(FlightMode.DISARMED, "landed: disarmed")
         else:
             self._land_since_us = None
+
+    def _spool_down(self, now_us: int) -> None:
+        """On the pad after land detect: main thrust ramped linearly from its value at
+        detect to zero over LAND_SPOOL_TIME, attitude held level, then disarm.
+
+        Cutting the fan at once spins its rotor down in ~0.15 s (VEHICLE.md "EDF spool"):
+        the reaction torque about x_B (~0.13 N m) is the roll fans' direction, which they
+        cannot oppose (defect 5), and the legs take the full weight at once while the
+        wind still pushes; ramped, the reaction is a tenth and the TVC keeps the vehicle
+        upright while it settles on its legs.
+        """
+        st = self.state
+        sp = st.setpoint
+        elapsed_s = (now_us - self._spool_since_us) * 1e-6
+        frac = 1.0 - elapsed_s / self.params["LAND_SPOOL_TIME"]
+        if frac <= 0.0:
+            self._set_mode(FlightMode.DISARMED, "landed: disarmed")
+            return
+        st.q_sp = from_display_angles(sp.roll_rad, 0.0, 0.0)
+        st.tilt_sp_en_rad = (0.0, 0.0)
+        st.thrust_sp = self._spool_from_thrust * frac

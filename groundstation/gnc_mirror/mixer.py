@@ -99,6 +99,10 @@ class Mixer:
         self.neutral_yaw_us, _ = self._servo_pwm(0.0, self.rev_yaw, self.trim_yaw_us)
         self._safe = self._make_safe()
 
+    def set_thrust_max(self, thrust_max: float) -> None:
+        """Main thrust-fraction clamp (THR_MAX; FS_THR_MAX once thrust is lost)."""
+        self.thr_max = thrust_max
+
     # ------------------------------------------------------------------ pieces
 
     def _servo_pwm(self, gimbal_rad: float, rev: float, trim_us: float) -> tuple[float, bool]:

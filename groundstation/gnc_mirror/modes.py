@@ -18,6 +18,9 @@ came in, so it could never fire):
 * battery below FS_BATT_LOW for FS_BATT_TIME -> LAND.
 * no GNSS fix for FS_GNSS_TIMEOUT in POS_HOLD -> ALT_HOLD.
 * no valid ToF for FS_TOF_TIMEOUT in ALT_HOLD / POS_HOLD -> LAND.
+
+Thrust loss (issue 8 row 19) is decided in the slow loop, where the altitude loop's
+thrust command is made: :class:`ThrustLossDetector` ("thrust saturated while sinking").
 """
 
 from __future__ import annotations
@@ -223,3 +226,72 @@ class FailsafeMonitor:
                 action = FlightMode.KILL
                 reason = f"IMU stale for {(now - last_imu) / 1e3:.0f} ms: kill"
         return flags, action, reason
+
+
+class ThrustLossDetector:
+    """"Thrust saturated while sinking": the main fan cannot hold the vehicle up.
+
+    Nothing measures thrust on this vehicle (VEHICLE.md "Avionics": no RPM or current
+    sensor per fan); what the flight software sees of a lost or weak main EDF is its own
+    altitude loop (VEHICLE.md "GNC": altitude -> main throttle) asking for everything and
+    the vehicle going down anyway. In the modes where that loop runs (ALT_HOLD, POS_HOLD,
+    LAND), every slow-loop step, the condition is
+
+    * thrust command ``>= limit - FS_THR_SAT`` (at or near the loop's upper clamp), and
+    * climb rate ``< -FS_THR_SINK`` (sinking), and
+    * altitude below the altitude setpoint, and
+    * tilt below FS_THR_TILT (tilted further, the altitude loop saturates on its
+      1/cos(tilt) compensation: a tumbling vehicle is the tilt failsafe's case, and
+      "thrust lost" would point the operator at the wrong part).
+
+    A normal climb (takeoff, altitude step) saturates while *rising*; a normal descent
+    (LAND, a step down) sinks with the thrust *below* hover. Held for FS_THR_TIME, the
+    detector trips once and stays latched until :meth:`reset` (disarm), so the flight
+    software reports it one time. FS_THR_ENABLE 0 turns it off.
+    """
+
+    def __init__(self, params: Mapping[str, float]) -> None:
+        self.configure(params)
+        self.reset()
+
+    def configure(self, p: Mapping[str, float]) -> None:
+        self.enabled = int(p["FS_THR_ENABLE"]) == 1
+        self.time_us = p["FS_THR_TIME"] * 1e6
+        self.sat_margin = p["FS_THR_SAT"]
+        self.sink_m_s = p["FS_THR_SINK"]
+        self.tilt_max_rad = p["FS_THR_TILT"]
+
+    def reset(self) -> None:
+        self.since_us: int | None = None
+        self.tripped = False
+
+    def condition(self, thrust_sp: float, thrust_max: float, alt_m: float,
+                  alt_sp_m: float, climb_m_s: float, tilt_rad: float) -> bool:
+        """Saturated (near ``thrust_max``), sinking, below the setpoint, upright."""
+        return (thrust_sp >= thrust_max - self.sat_margin and climb_m_s < -self.sink_m_s
+                and alt_m < alt_sp_m and tilt_rad < self.tilt_max_rad)
+
+    def update(self, now_us: int, mode: FlightMode, thrust_sp: float, thrust_max: float,
+               alt_m: float, alt_sp_m: float, climb_m_s: float, tilt_rad: float) -> bool:
+        """One slow-loop check; True exactly once, on the step the failsafe trips.
+
+        Parameters
+        ----------
+        now_us : vehicle time.
+        mode : current flight mode (only ALT_HOLD, POS_HOLD and LAND are checked).
+        thrust_sp, thrust_max : the altitude loop's thrust command and its upper limit.
+        alt_m, alt_sp_m, climb_m_s : altitude estimate, its setpoint, climb rate.
+        tilt_rad : estimated tilt (NaN counts as beyond FS_THR_TILT).
+        """
+        if self.tripped:
+            return False
+        if not (self.enabled and _ALT_HOLD <= mode <= _LAND and self.condition(
+                thrust_sp, thrust_max, alt_m, alt_sp_m, climb_m_s, tilt_rad)):
+            self.since_us = None
+            return False
+        if self.since_us is None:
+            self.since_us = now_us
+        if now_us - self.since_us >= self.time_us:
+            self.tripped = True
+            return True
+        return False

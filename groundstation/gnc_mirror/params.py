@@ -147,7 +147,7 @@ PARAM_DEFS: tuple[ParamDef, ...] = (
     # --- landing ---------------------------------------------------------------------------
     _p(90, "LAND_SPEED", 0.25, 0.05, 2.0, "m/s", "Descent rate in LAND"),
     _p(91, "LAND_ALT_DET", 0.05, 0.0, 0.5, "m", "Touchdown: altitude below this ..."),
-    _p(92, "LAND_DET_TIME", 0.3, 0.1, 10.0, "s", "... with |climb rate| < 0.1 m/s this long"),
+    _p(92, "LAND_DET_TIME", 0.1, 0.1, 10.0, "s", "... with |climb rate| < 0.1 m/s this long"),
     # --- estimator ---------------------------------------------------------------------------
     _p(100, "AHRS_BETA", 0.08, 0.0, 2.0, "rad/s", "Madgwick gradient gain (paper 0.08)"),
     _p(101, "AHRS_TYPE", 0, 0, 1, "", "Attitude estimator: 0 Madgwick, 1 MEKF", "int", False),
@@ -188,6 +188,25 @@ PARAM_DEFS: tuple[ParamDef, ...] = (
     _p(132, "LOG_QUEUE_KB", 128, 16, 1024, "KiB",
        "RAM queue between the fast loop and the card writer; records beyond are dropped",
        "int", False),
+    # --- thrust-loss failsafe (issue 8 row 19; modes.ThrustLossDetector) ---------------
+    _p(140, "FS_THR_ENABLE", 1, 0, 1, "",
+       "Thrust-loss failsafe: 1 on (saturated while sinking -> land), 0 off", "int"),
+    _p(141, "FS_THR_TIME", 0.2, 0.02, 5.0, "s",
+       "Thrust saturated while sinking for this long: thrust lost"),
+    _p(142, "FS_THR_SAT", 0.02, 0.0, 0.2, "frac",
+       "Altitude-loop thrust within this of its limit counts as saturated"),
+    _p(143, "FS_THR_SINK", 0.3, 0.05, 5.0, "m/s",
+       "Sinking: climb rate below minus this (and below the altitude setpoint)"),
+    _p(144, "FS_THR_MAX", 1.0, 0.5, 1.0, "frac",
+       "Main thrust limit once thrust is lost (brake with all there is)"),
+    _p(145, "FS_THR_TILT", 25.0 * _DEG, 5.0 * _DEG, 90.0 * _DEG, "rad",
+       "Thrust loss is only judged below this tilt (beyond it the attitude is the fault)"),
+    # --- landing: final descent and spool-down (issue 4) ----------------------------------
+    _p(150, "LAND_SLOW_ALT", 0.3, 0.0, 2.0, "m",
+       "LAND descends at LAND_SPEED_LOW below this altitude (ToF range)"),
+    _p(151, "LAND_SPEED_LOW", 0.12, 0.05, 2.0, "m/s", "Final-descent rate in LAND"),
+    _p(152, "LAND_SPOOL_TIME", 0.0, 0.0, 10.0, "s",
+       "After touchdown: main thrust ramped to zero over this time, attitude held (0 = cut)"),
 )
 
 PARAM_BY_NAME: dict[str, ParamDef] = {d.name: d for d in PARAM_DEFS}

@@ -160,6 +160,9 @@ def test_tilt_failsafe_through_the_scheduler():
 
 def test_low_battery_lands():
     fs, t = armed_in_attitude()
+    # the synthetic vehicle reads altitude 0 and no climb: LAND would detect touchdown
+    # LAND_DET_TIME later (0.1 s); hold the detection off so LAND itself is seen
+    assert fs.set_param("LAND_DET_TIME", 1.0)[0]
     a = accel_for(Q.Q_UP)
     for _ in range(1100):
         t += DT_US
