@@ -93,3 +93,45 @@ def test_all_float32_core_is_reported(crosscheck):
     (d / "comparison_f32.json").write_text(json.dumps(c.__dict__, indent=1))
     assert c.mode_mismatches == 0, c.summary()
     assert c.q_max_err <= F32_Q_TOL, c.summary()
+
+
+@pytest.fixture(scope="module")
+def thrust_loss_crosscheck(firmware_build, tmp_path_factory):
+    """``fault-thrust`` (main thrust to 60 % at 5 s, below the weight) recorded on the SIL
+    vehicle exactly as the main flight is, and replayed through the C++ core: the
+    thrust-loss failsafe (issue 8 row 19) trips, lands level at FS_THR_MAX and disarms."""
+    from groundstation.sil.vehicle import SilVehicle
+    from groundstation.sim import scenarios
+
+    g = _tools()
+    d = tmp_path_factory.mktemp("crosscheck_thrust")
+    sc = scenarios.get("fault-thrust").with_duration(10.0)
+    veh = SilVehicle(sc, seed=3, params=g.float32_params())
+    texts: list[str] = []
+    event = veh.fs._event
+    veh.fs._event = lambda sev, text: (texts.append(text), event(sev, text))[1]
+    rec = g._Recorder(veh.fs)
+    veh.run_until(sc.release_s + sc.duration_s)
+    stream = d / "thrust.bin"
+    stream.write_bytes(b"".join(rec.chunks))
+    py = np.asarray(rec.rows, dtype=np.float64)
+    cc = g.cpp_replay(firmware_build.exe("vtvl_replay"), stream, d / "cpp.f64")
+    return g, py, cc, texts
+
+
+def test_thrust_loss_failsafe_is_the_same_in_the_cpp_core(thrust_loss_crosscheck):
+    g, py, cc, texts = thrust_loss_crosscheck
+    seq = g.flight_features(py)["mode_sequence"]
+    # DISARMED -> (armed at release) POS_HOLD -> (failsafe) LAND -> (touchdown) DISARMED
+    assert seq == [0, 4, 5, 0], seq
+    assert any("thrust lost" in t for t in texts), texts
+    col = g.COLUMNS.index
+    land = py[:, col("mode")] == 5
+    hold = py[:, col("mode")] == 4
+    # the failsafe raised the thrust limit: more main PWM in LAND than THR_MAX ever gave
+    assert py[land, col("main_us")].max() > py[hold, col("main_us")].max() + 10.0
+    c = g.compare(py, cc)
+    assert c.mode_mismatches == 0, c.summary()
+    assert c.q_max_err <= Q_TOL, c.summary()
+    assert c.pwm_max_err_us <= PWM_TOL_US, c.summary()
+    assert c.thrust_max_err <= 1e-5, c.summary()

@@ -29,7 +29,7 @@ const char* RestCalibrator::rest_violation(const EVec3& g, const EVec3& a) const
     const est_t gn = std::sqrt(gx * gx + gy * gy + gz * gz);
     if (gn > gyro_rest_max_rad_s) return "rotating";
     const est_t an = std::sqrt(ax * ax + ay * ay + az * az);
-    if (std::fabs(an - gravity_m_s2) > accel_rest_tol_m_s2) return "accelerating";
+    if (std::fabs(an - gravity_m_s2) > accel_g_tol_m_s2) return "accelerating";
     if (count > 0) {
         const est_t c = static_cast<est_t>(1.0) / count;
         const est_t mgx = g_[0] * c, mgy = g_[1] * c, mgz = g_[2] * c;
@@ -38,6 +38,7 @@ const char* RestCalibrator::rest_violation(const EVec3& g, const EVec3& a) const
         if (dg > gyro_dev_max_rad_s) return "gyro moved from its mean";
         const est_t mx = a_[0] * c, my = a_[1] * c, mz = a_[2] * c;
         const est_t mn = std::sqrt(mx * mx + my * my + mz * mz);
+        if (std::fabs(an - mn) > accel_rest_tol_m_s2) return "accelerating";
         est_t cosang = (ax * mx + ay * my + az * mz) / (an * mn);
         cosang = cosang < -1 ? -1 : (cosang > 1 ? 1 : cosang);
         if (std::acos(cosang) > accel_dir_tol_rad) return "tilted from the mean";

@@ -1,5 +1,7 @@
 // Rest calibration (groundstation/gnc_mirror/calibration.py): gyro bias and level from
-// consecutive at-rest samples; motion restarts the accumulation.
+// consecutive at-rest samples; motion restarts the accumulation. The accel magnitude is
+// judged against the running mean (accel_rest_tol_m_s2) and, grossly, against g
+// (accel_g_tol_m_s2): a part's scale error must not keep restarting it.
 #pragma once
 
 #include "gnc_real.h"
@@ -24,6 +26,7 @@ class RestCalibrator {
     est_t accel_dir_tol_rad = static_cast<est_t>(5.0 * kDegToRad);
     est_t gyro_dev_max_rad_s = static_cast<est_t>(1.5 * kDegToRad);
     est_t gravity_m_s2 = static_cast<est_t>(9.80665);
+    est_t accel_g_tol_m_s2 = static_cast<est_t>(1.5);
     int count = 0;
     int restarts = 0;
     bool done = false;

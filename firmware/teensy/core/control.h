@@ -48,6 +48,11 @@ class AltitudeController {
  public:
     void configure(const ParamStore& p);
     void reset() { pid.reset(); }
+    // Upper thrust clamp (THR_MAX; FS_THR_MAX once thrust is lost, modes.h).
+    void set_thrust_max(ctl_t thrust_max) {
+        thr_max = thrust_max;
+        pid.set_limits(thr_min, thrust_max);
+    }
     // Returns the thrust fraction; saturated set when clamped.
     ctl_t update(ctl_t alt_sp_m, ctl_t alt_m, ctl_t climb_m_s, ctl_t tilt_rad, ctl_t dt_s,
                  PidInfo& info, bool& saturated);

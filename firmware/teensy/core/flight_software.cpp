@@ -92,10 +92,23 @@ void FlightSoftware::apply_params() {
     position.configure(p);
     mixer.configure(p);
     failsafe.configure(p);
+    thrust_loss.configure(p);
+    apply_thrust_limit();
     imu_timeout_us_ = pv(p, FS_IMU_TIMEOUT) * 1e6;
     link_timeout_us_ = pv(p, FS_LINK_TIMEOUT) * 1e6;
     cos_conv_ = std::cos(pv(p, AHRS_CONV_ERR));
     conv_time_us_ = pv(p, AHRS_CONV_TIME) * 1e6;
+}
+
+// Main thrust clamp of the altitude loop and the mixer: THR_MAX, or once the thrust-loss
+// failsafe has tripped the larger of THR_MAX and FS_THR_MAX.
+void FlightSoftware::apply_thrust_limit() {
+    using namespace params;
+    ctl_t lim = params_.value(THR_MAX);
+    const ctl_t emergency = params_.value(FS_THR_MAX);
+    if (state.thrust_lost && emergency > lim) lim = emergency;
+    altitude.set_thrust_max(lim);
+    mixer.set_thrust_max(lim);
 }
 
 // Accelerometer trust of the AHRS: the paper's on the ground, low in flight (thrust-borne,
@@ -290,6 +303,11 @@ void FlightSoftware::set_mode_internal(FlightMode mode, const char* text, uint8_
     if (mode == FlightMode::DISARMED || mode == FlightMode::KILL) {
         st.actuators = mixer.safe();
         st.thrust_sp = 0;
+        if (st.thrust_lost) {
+            st.thrust_lost = false;
+            apply_thrust_limit();
+        }
+        thrust_loss.reset();
     }
     const bool old_flying = is_flying(old);
     if (flying_ && !old_flying) attitude.reset();
@@ -312,6 +330,7 @@ void FlightSoftware::set_mode_internal(FlightMode mode, const char* text, uint8_
         sp.alt_m = st.alt_m;
         land_since_us_ = kNever;
     }
+    st.spooling_down = false;  // a spool-down belongs to the LAND it started in
     event(severity, text);
 }
 
@@ -492,7 +511,6 @@ void FlightSoftware::calibration_sample(const ImuSample& imu) {
 void FlightSoftware::slow_loop(int64_t now_us) {
     using namespace params;
     FlightState& st = state;
-    const est_t dts = dt_slow_s_;
     const EQuat q = st.q;
     if (has_pending_power_) {
         has_pending_power_ = false;
@@ -547,45 +565,11 @@ void FlightSoftware::slow_loop(int64_t now_us) {
         const ctl_t thr_max = params_.value(THR_MAX);
         const ctl_t t = static_cast<ctl_t>(sp.throttle);
         st.thrust_sp = t < thr_max ? t : thr_max;
+    } else if (mode == FlightMode::LAND && st.spooling_down) {
+        spool_down(now_us);
     } else if (mode == FlightMode::ALT_HOLD || mode == FlightMode::POS_HOLD ||
                mode == FlightMode::LAND) {
-        // LAND near the ground (legs touching or about to): level, no position loop --
-        // tilting the thrust with the legs on the pad drags the vehicle over its legs.
-        const bool near_ground =
-            mode == FlightMode::LAND && st.alt_m < static_cast<est_t>(pv(params_, LAND_ALT_DET));
-        if (mode == FlightMode::LAND) {
-            const est_t a = sp.alt_m - static_cast<est_t>(pv(params_, LAND_SPEED)) * dts;
-            sp.alt_m = a > static_cast<est_t>(-0.5) ? a : static_cast<est_t>(-0.5);
-        }
-        if (near_ground) {
-            position.reset();
-            st.tilt_sp_en_rad[0] = st.tilt_sp_en_rad[1] = 0;
-            st.q_sp = from_display_angles(sp.roll_rad, 0, 0);
-        } else if (mode == FlightMode::POS_HOLD ||
-                   (mode == FlightMode::LAND && nav.gnss_valid())) {
-            const ctl_t spv[2] = {static_cast<ctl_t>(sp.east_m), static_cast<ctl_t>(sp.north_m)};
-            const ctl_t pos[2] = {static_cast<ctl_t>(st.pos_enu_m[0]),
-                                  static_cast<ctl_t>(st.pos_enu_m[1])};
-            const ctl_t vel[2] = {static_cast<ctl_t>(st.vel_enu_m_s[0]),
-                                  static_cast<ctl_t>(st.vel_enu_m_s[1])};
-            ctl_t tilt[2];
-            const bool sat = position.update(spv, pos, vel, static_cast<ctl_t>(dts), tilt,
-                                             st.east_info, st.north_info);
-            st.tilt_sp_en_rad[0] = tilt[0];
-            st.tilt_sp_en_rad[1] = tilt[1];
-            if (sat) st.outer_saturation = 64;  // VTVL_SATURATION_TILT_SETPOINT
-            st.q_sp = attitude_from_tilt(tilt[0], tilt[1], sp.roll_rad);
-        } else if (mode == FlightMode::LAND) {
-            st.q_sp = from_display_angles(sp.roll_rad, 0, 0);
-        } else {
-            st.q_sp = sp.q;
-        }
-        bool sat = false;
-        st.thrust_sp = altitude.update(static_cast<ctl_t>(sp.alt_m), static_cast<ctl_t>(st.alt_m),
-                                       static_cast<ctl_t>(st.climb_m_s),
-                                       static_cast<ctl_t>(st.tilt_rad), static_cast<ctl_t>(dts),
-                                       st.alt_info, sat);
-        if (mode == FlightMode::LAND) touchdown(now_us);
+        altitude_modes(now_us, mode);
     } else {
         st.q_sp = sp.q;
         st.thrust_sp = 0;
@@ -595,18 +579,118 @@ void FlightSoftware::slow_loop(int64_t now_us) {
     attitude.set_roll_limits(lo, hi);
 }
 
-void FlightSoftware::touchdown(int64_t now_us) {
+// Outer loops of ALT_HOLD, POS_HOLD and LAND: attitude setpoint, altitude -> thrust, the
+// thrust-loss check, LAND's descent and touchdown (the mirror's _altitude_modes).
+void FlightSoftware::altitude_modes(int64_t now_us, FlightMode mode) {
+    using namespace params;
     FlightState& st = state;
-    if (st.alt_m < static_cast<est_t>(pv(params_, params::LAND_ALT_DET)) &&
+    Setpoint& sp = st.setpoint;
+    const est_t dts = dt_slow_s_;
+    // LAND near the ground (legs touching or about to), and any LAND once thrust is lost:
+    // level, no position loop -- tilting the thrust with the legs on the pad drags the
+    // vehicle over its legs, and without enough thrust tilt gives vertical thrust away.
+    const bool level =
+        mode == FlightMode::LAND &&
+        (st.alt_m < static_cast<est_t>(pv(params_, LAND_ALT_DET)) || st.thrust_lost);
+    if (mode == FlightMode::LAND) {
+        // thrust lost: the setpoint never above the vehicle (the climb-rate term alone
+        // asks for full thrust while sinking; nothing pushes up once on the pad)
+        if (st.thrust_lost && st.alt_m < sp.alt_m) sp.alt_m = st.alt_m;
+        const est_t a = sp.alt_m - land_speed_m_s() * dts;
+        sp.alt_m = a > static_cast<est_t>(-0.5) ? a : static_cast<est_t>(-0.5);
+    }
+    if (level) {
+        position.reset();
+        st.tilt_sp_en_rad[0] = st.tilt_sp_en_rad[1] = 0;
+        st.q_sp = from_display_angles(sp.roll_rad, 0, 0);
+    } else if (mode == FlightMode::POS_HOLD || (mode == FlightMode::LAND && nav.gnss_valid())) {
+        const ctl_t spv[2] = {static_cast<ctl_t>(sp.east_m), static_cast<ctl_t>(sp.north_m)};
+        const ctl_t pos[2] = {static_cast<ctl_t>(st.pos_enu_m[0]),
+                              static_cast<ctl_t>(st.pos_enu_m[1])};
+        const ctl_t vel[2] = {static_cast<ctl_t>(st.vel_enu_m_s[0]),
+                              static_cast<ctl_t>(st.vel_enu_m_s[1])};
+        ctl_t tilt[2];
+        const bool sat = position.update(spv, pos, vel, static_cast<ctl_t>(dts), tilt,
+                                         st.east_info, st.north_info);
+        st.tilt_sp_en_rad[0] = tilt[0];
+        st.tilt_sp_en_rad[1] = tilt[1];
+        if (sat) st.outer_saturation = 64;  // VTVL_SATURATION_TILT_SETPOINT
+        st.q_sp = attitude_from_tilt(tilt[0], tilt[1], sp.roll_rad);
+    } else if (mode == FlightMode::LAND) {
+        st.q_sp = from_display_angles(sp.roll_rad, 0, 0);
+    } else {
+        st.q_sp = sp.q;
+    }
+    bool sat = false;
+    st.thrust_sp = altitude.update(static_cast<ctl_t>(sp.alt_m), static_cast<ctl_t>(st.alt_m),
+                                   static_cast<ctl_t>(st.climb_m_s),
+                                   static_cast<ctl_t>(st.tilt_rad), static_cast<ctl_t>(dts),
+                                   st.alt_info, sat);
+    if (thrust_loss.update(now_us, mode, st.thrust_sp, altitude.thr_max, st.alt_m, sp.alt_m,
+                           st.climb_m_s, st.tilt_rad)) {
+        thrust_lost(mode);
+    } else if (mode == FlightMode::LAND) {
+        touchdown(now_us);
+    }
+}
+
+// LAND's descent rate: LAND_SPEED, LAND_SPEED_LOW below LAND_SLOW_ALT (a softer contact).
+est_t FlightSoftware::land_speed_m_s() const {
+    using namespace params;
+    return state.alt_m < static_cast<est_t>(pv(params_, LAND_SLOW_ALT))
+               ? static_cast<est_t>(pv(params_, LAND_SPEED_LOW))
+               : static_cast<est_t>(pv(params_, LAND_SPEED));
+}
+
+// Thrust-loss failsafe tripped: land level with the thrust limit raised to FS_THR_MAX, and
+// say so.
+void FlightSoftware::thrust_lost(FlightMode mode) {
+    state.thrust_lost = true;
+    apply_thrust_limit();
+    const char* text = "failsafe: thrust lost (saturated while sinking), landing";
+    if (mode != FlightMode::LAND) {
+        set_mode_internal(FlightMode::LAND, text, kCritical);
+    } else {
+        event(kCritical, text);
+    }
+}
+
+// Land detect: altitude below LAND_ALT_DET with |climb| < 0.1 m/s for LAND_DET_TIME; then
+// the main fan spools down over LAND_SPOOL_TIME (0: disarm at once).
+void FlightSoftware::touchdown(int64_t now_us) {
+    using namespace params;
+    FlightState& st = state;
+    if (st.alt_m < static_cast<est_t>(pv(params_, LAND_ALT_DET)) &&
         std::fabs(st.climb_m_s) < static_cast<est_t>(0.1)) {
         if (land_since_us_ == kNever) land_since_us_ = now_us;
-        if (static_cast<double>(now_us - land_since_us_) >=
-            pv(params_, params::LAND_DET_TIME) * 1e6) {
-            set_mode_internal(FlightMode::DISARMED, "landed: disarmed");
+        if (static_cast<double>(now_us - land_since_us_) >= pv(params_, LAND_DET_TIME) * 1e6) {
+            if (pv(params_, LAND_SPOOL_TIME) > 0.0) {
+                st.spooling_down = true;
+                spool_since_us_ = now_us;
+                spool_from_thrust_ = st.thrust_sp;
+            } else {
+                set_mode_internal(FlightMode::DISARMED, "landed: disarmed");
+            }
         }
     } else {
         land_since_us_ = kNever;
     }
+}
+
+// On the pad after land detect: main thrust ramped linearly from its value at detect to
+// zero over LAND_SPOOL_TIME, attitude held level, then disarm (the mirror's _spool_down).
+void FlightSoftware::spool_down(int64_t now_us) {
+    FlightState& st = state;
+    const Setpoint& sp = st.setpoint;
+    const double elapsed_s = static_cast<double>(now_us - spool_since_us_) * 1e-6;
+    const double frac = 1.0 - elapsed_s / pv(params_, params::LAND_SPOOL_TIME);
+    if (frac <= 0.0) {
+        set_mode_internal(FlightMode::DISARMED, "landed: disarmed");
+        return;
+    }
+    st.q_sp = from_display_angles(sp.roll_rad, 0, 0);
+    st.tilt_sp_en_rad[0] = st.tilt_sp_en_rad[1] = 0;
+    st.thrust_sp = static_cast<ctl_t>(static_cast<double>(spool_from_thrust_) * frac);
 }
 
 }  // namespace gnc

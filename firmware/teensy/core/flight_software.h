@@ -73,6 +73,8 @@ struct FlightState {
     AttitudeInfo attitude;
     PidInfo alt_info, east_info, north_info;
     uint8_t outer_saturation = 0;
+    bool thrust_lost = false;    // thrust-loss failsafe tripped (until disarm)
+    bool spooling_down = false;  // LAND: touched down, main fan ramping to zero
     MixerOutput actuators;
     // timing of the inputs, kNever = never
     int64_t last_imu_us = kNever, last_link_us = kNever, last_tof_us = kNever,
@@ -131,6 +133,7 @@ class FlightSoftware {
     PositionController position;
     Mixer mixer;
     FailsafeMonitor failsafe;
+    ThrustLossDetector thrust_loss;
     ImuPreFilter prefilter;
     Madgwick madgwick;
     Mekf mekf;
@@ -145,13 +148,18 @@ class FlightSoftware {
     void event(uint8_t severity, const char* text);
     void build_estimators();
     void estimator_gains();
+    void apply_thrust_limit();
     bool link_ok() const;
     bool imu_healthy() const;
     void set_mode_internal(FlightMode mode, const char* text, uint8_t severity = kInfo);
     void convergence(int64_t now_us, const EQuat& q, const EVec3& accel);
     void calibration_sample(const ImuSample& imu);
     void slow_loop(int64_t now_us);
+    void altitude_modes(int64_t now_us, FlightMode mode);
+    est_t land_speed_m_s() const;
+    void thrust_lost(FlightMode mode);
     void touchdown(int64_t now_us);
+    void spool_down(int64_t now_us);
 
     ParamStore params_;
     // estimator key (LOOP_FAST_HZ, AHRS_TYPE, IMU_GYRO_LPF_HZ, IMU_ACC_LPF_HZ)
@@ -165,6 +173,8 @@ class FlightSoftware {
     est_t dt_slow_s_ = static_cast<est_t>(0.02);
     double imu_timeout_us_ = 0, link_timeout_us_ = 0, cos_conv_ = 1, conv_time_us_ = 0;
     int64_t prev_imu_sample_us_ = kNever, conv_since_us_ = kNever, land_since_us_ = kNever;
+    int64_t spool_since_us_ = 0;
+    ctl_t spool_from_thrust_ = 0;
     bool has_pending_tof_ = false, has_pending_gnss_ = false, has_pending_power_ = false;
     TofSample pending_tof_;
     GnssSample pending_gnss_;

@@ -36,6 +36,8 @@ class Mixer {
     // battery compensation factor (BAT_V_NOM / V)^2 in [0.5, 2] when MOT_BAT_COMP is on.
     void set_battery(bool has_voltage, double voltage_v);
     ctl_t thrust_scale() const { return thrust_scale_; }
+    // Main thrust-fraction clamp (THR_MAX; FS_THR_MAX once thrust is lost).
+    void set_thrust_max(ctl_t thrust_max) { thr_max_ = thrust_max; }
     const MixerOutput& safe() const { return safe_; }
 
     Linkage linkage;

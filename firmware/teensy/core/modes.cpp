@@ -193,5 +193,41 @@ uint16_t FailsafeMonitor::update(int64_t now, FlightMode mode, int64_t last_imu_
     return flags;
 }
 
+void ThrustLossDetector::configure(const ParamStore& p) {
+    using namespace params;
+    enabled = static_cast<int>(p.value(FS_THR_ENABLE)) == 1;
+    time_us = pv(p, FS_THR_TIME) * 1e6;
+    sat_margin = p.value(FS_THR_SAT);
+    sink_m_s = static_cast<est_t>(pv(p, FS_THR_SINK));
+    tilt_max_rad = static_cast<est_t>(pv(p, FS_THR_TILT));
+}
+
+bool ThrustLossDetector::condition(ctl_t thrust_sp, ctl_t thrust_max, est_t alt_m,
+                                   est_t alt_sp_m, est_t climb_m_s, est_t tilt_rad) const {
+    // compared in double, as the mirror does
+    return static_cast<double>(thrust_sp) >=
+               static_cast<double>(thrust_max) - static_cast<double>(sat_margin) &&
+           climb_m_s < -sink_m_s && alt_m < alt_sp_m && tilt_rad < tilt_max_rad;
+}
+
+bool ThrustLossDetector::update(int64_t now_us, FlightMode mode, ctl_t thrust_sp,
+                                ctl_t thrust_max, est_t alt_m, est_t alt_sp_m, est_t climb_m_s,
+                                est_t tilt_rad) {
+    if (tripped) return false;
+    const bool alt_loop = mode == FlightMode::ALT_HOLD || mode == FlightMode::POS_HOLD ||
+                          mode == FlightMode::LAND;
+    if (!(enabled && alt_loop &&
+          condition(thrust_sp, thrust_max, alt_m, alt_sp_m, climb_m_s, tilt_rad))) {
+        since_us = kNever;
+        return false;
+    }
+    if (since_us == kNever) since_us = now_us;
+    if (static_cast<double>(now_us - since_us) >= time_us) {
+        tripped = true;
+        return true;
+    }
+    return false;
+}
+
 }  // namespace gnc
 }  // namespace vtvl

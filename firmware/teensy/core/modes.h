@@ -85,5 +85,30 @@ class FailsafeMonitor {
     int64_t tilt_since_us = kNever, batt_since_us = kNever, boot_us = kNever;
 };
 
+// "Thrust saturated while sinking" (groundstation/gnc_mirror/modes.py ThrustLossDetector):
+// in ALT_HOLD/POS_HOLD/LAND, the altitude loop's thrust within FS_THR_SAT of its limit,
+// climb < -FS_THR_SINK, below the altitude setpoint and tilt < FS_THR_TILT, for
+// FS_THR_TIME: trips once (latched until reset at disarm). FS_THR_ENABLE 0: off.
+class ThrustLossDetector {
+ public:
+    void configure(const ParamStore& p);
+    void reset() {
+        since_us = kNever;
+        tripped = false;
+    }
+    bool condition(ctl_t thrust_sp, ctl_t thrust_max, est_t alt_m, est_t alt_sp_m,
+                   est_t climb_m_s, est_t tilt_rad) const;
+    // One slow-loop check; true exactly once, on the step the failsafe trips.
+    bool update(int64_t now_us, FlightMode mode, ctl_t thrust_sp, ctl_t thrust_max, est_t alt_m,
+                est_t alt_sp_m, est_t climb_m_s, est_t tilt_rad);
+
+    bool enabled = true;
+    double time_us = 0;
+    ctl_t sat_margin = 0;
+    est_t sink_m_s = 0, tilt_max_rad = 0;
+    int64_t since_us = kNever;
+    bool tripped = false;
+};
+
 }  // namespace gnc
 }  // namespace vtvl
