@@ -203,14 +203,41 @@ def test_row19_servo_stuck_ends_in_the_tilt_failsafe_reported():
     assert res.vehicle.fs.state.mode == FlightMode.KILL
 
 
-def test_row19_partial_thrust_loss_sinks_to_a_survivable_touchdown():
-    """60 % of the main thrust barely lifts the 2.9 kg vehicle on a sagging pack: it sinks
-    to a hard (~1.7 m/s) but upright touchdown, under the 2 m/s crash speed, with the
-    altitude loop at full thrust;
-    no failsafe is designed for this case and none reports it (README "Known limits")."""
+#: fault-thrust at seed 3 before the thrust-loss failsafe existed (commit 5002d1e): an
+#: unreported 1.65 m/s touchdown, then 95 % thrust on the pad until the end of the run
+THRUST_LOSS_TOUCHDOWN_BEFORE_M_S = 1.65
+
+
+def test_row19_thrust_loss_trips_the_failsafe_reported_and_lands():
+    """60 % of the main thrust is less than the 2.9 kg vehicle's weight: the altitude loop
+    saturates and the vehicle sinks. After FS_THR_TIME "saturated while sinking" the
+    thrust-loss failsafe says so (STATUSTEXT, received by the ground station), switches
+    to LAND (in the heartbeat), flies level at FS_THR_MAX, and the vehicle touches down
+    upright -- softer than without the failsafe -- and disarms on the pad."""
     seen = Seen()
     res = _fly(scenarios.get("fault-thrust"), seen)
+    fault_s = scenarios.HOLD_S + 5.0
+    t_fs = seen.first_text("thrust lost (saturated while sinking)")
+    assert t_fs is not None, seen.texts
+    assert fault_s + 0.2 < t_fs < fault_s + 1.0, (t_fs, seen.texts)
+    after = [mode for t, mode in seen.modes if t >= t_fs]
+    assert FlightMode.LAND in after and after[-1] == FlightMode.DISARMED, seen.modes
+    assert FlightMode.POS_HOLD not in after
+    assert [s for _, s in seen.texts].count(
+        "failsafe: thrust lost (saturated while sinking), landing") == 1
     m = res.metrics
-    assert not m["crashed"]
-    assert m["touchdown_speed_m_s"] is not None
-    assert m["touchdown_tilt_deg"] < 5.0
+    assert not m["crashed"] and not res.vehicle.sim.truth.tipped_over
+    assert m["touchdown_tilt_deg"] < 5.0 and m["max_tilt_deg"] < 10.0
+    assert m["touchdown_speed_m_s"] < THRUST_LOSS_TOUCHDOWN_BEFORE_M_S - 0.1, m
+    assert res.vehicle.fs.state.mode == FlightMode.DISARMED
+
+
+def test_row19_thrust_loss_failsafe_off_by_its_parameter():
+    """FS_THR_ENABLE 0: nothing reports the loss and the vehicle stays in POS_HOLD at the
+    altitude loop's saturated thrust after sinking to the pad (the behaviour before)."""
+    seen = Seen()
+    res = _fly(scenarios.get("fault-thrust").with_duration(8.0), seen,
+               {"FS_THR_ENABLE": 0})
+    assert seen.first_text("thrust lost") is None, seen.texts
+    assert res.vehicle.fs.state.mode == FlightMode.POS_HOLD
+    assert res.metrics["touchdown_speed_m_s"] > THRUST_LOSS_TOUCHDOWN_BEFORE_M_S - 0.05

@@ -4,10 +4,10 @@ The real ``vtvl_sitl`` process (the C++ GNC core) flown by the Python simulator 
 HIL bridge in lockstep, on a loopback UDP link (:mod:`groundstation.hil`): the mirror of
 ``test_reliability_sil.py`` for the other flight software. What the ground station hears
 is collected from the runner's ``on_poll`` hook, stamped with simulation time. Row 19's
-servo stuck and thrust loss have no detection of their own in the design (no servo
-feedback, no thrust monitor): their tests pin what happens today -- the stuck servo ends
-in the reported tilt kill, the thrust loss in an unreported hard touchdown -- so a change
-of behaviour shows up here. The whole file flies ~70 s of simulated time (~25 s wall).
+stuck servo has no detection of its own in the design (no servo feedback): its test pins
+what happens today -- the reported tilt kill -- so a change of behaviour shows up here.
+The thrust loss trips the thrust-loss failsafe ("saturated while sinking", as on the SIL
+vehicle). The whole file flies ~75 s of simulated time (~25 s wall).
 
 Row 9's full cut needs the radio cut while the HIL wiring keeps going, but the SITL has
 one link for both (as a board on USB would): :class:`RadioCut` is a UDP relay between
@@ -341,21 +341,33 @@ def test_row19_servo_stuck_ends_in_the_tilt_failsafe_reported(sitl_exe, record_p
     assert res.vehicle.sim.pwm.main_us == pytest.approx(1000.0)
 
 
-def test_row19_thrust_loss_sinks_to_a_hard_touchdown_unreported_as_designed(
-        sitl_exe, record_property):
-    """Main thrust down to 60 % at 5 s (below the weight). Nothing detects it: the
-    altitude loop saturates, the vehicle sinks to the pad (touchdown ~1.6 m/s, upright)
-    and stays in POS_HOLD with no STATUSTEXT -- the same as the SIL vehicle. Asserted
-    as the current behaviour (a thrust-loss detection would be new design)."""
+#: fault-thrust at seed 3 on the firmware before the thrust-loss failsafe (commit 5002d1e):
+#: an unreported 1.65 m/s touchdown, the vehicle left in POS_HOLD at 95 % thrust on the pad
+THRUST_LOSS_TOUCHDOWN_BEFORE_M_S = 1.65
+
+
+def test_row19_thrust_loss_trips_the_failsafe_reported_and_lands(sitl_exe, record_property):
+    """Main thrust down to 60 % at 5 s (below the weight). The firmware's altitude loop
+    saturates while the vehicle sinks; after FS_THR_TIME the thrust-loss failsafe reports
+    it (STATUSTEXT, heard by the ground station), switches to LAND level at FS_THR_MAX,
+    and the vehicle touches down upright, softer than before, and disarms -- the same as
+    the SIL vehicle."""
     seen = Seen()
-    res = _fly(sitl_exe, scenarios.get("fault-thrust").with_duration(8.0), seen)
+    res = _fly(sitl_exe, scenarios.get("fault-thrust").with_duration(10.0), seen)
     fault_s = scenarios.HOLD_S + 5.0
     m = res.metrics
     record_property("thrust_loss", {"touchdown_speed_m_s": m["touchdown_speed_m_s"],
                                     "max_tilt_deg": m["max_tilt_deg"]})
+    t_fs = seen.first_text("thrust lost (saturated while sinking)")
+    assert t_fs is not None, seen.texts
+    assert fault_s + 0.2 < t_fs < fault_s + 1.0, (t_fs, seen.texts)
+    assert [s for _, s in seen.texts].count(
+        "failsafe: thrust lost (saturated while sinking), landing") == 1, seen.texts
+    after = seen.mode_after(t_fs)
+    assert int(FlightMode.LAND) in after and after[-1] == int(FlightMode.DISARMED), after
+    assert int(FlightMode.POS_HOLD) not in after
     truth = res.vehicle.sim.truth
     assert truth.on_ground and not truth.tipped_over
-    assert m["touchdown_speed_m_s"] is not None and 1.0 < m["touchdown_speed_m_s"] < 2.5
-    assert not [s for t, s in seen.texts if t > fault_s], seen.texts
-    assert set(seen.mode_after(fault_s)) == {int(FlightMode.POS_HOLD)}
+    assert m["touchdown_tilt_deg"] < 5.0 and m["max_tilt_deg"] < 10.0
+    assert m["touchdown_speed_m_s"] < THRUST_LOSS_TOUCHDOWN_BEFORE_M_S - 0.1, m
     assert not m["crashed"]
