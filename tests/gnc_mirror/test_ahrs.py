@@ -288,6 +288,28 @@ def test_rest_calibration_bias_and_level():
     assert cal.done and cal.gyro_bias_rad_s == b0
 
 
+def test_rest_calibration_takes_a_low_reading_accelerometer():
+    """A part reading gravity 3 % low (scale error, VEHICLE.md "Avionics") with sample
+    noise: judged against g (0.5 m/s^2) its noise crossed the limit every few hundred
+    samples and the calibration kept restarting; judged against its own mean it does not
+    restart, and a real jump of 0.7 m/s^2 still does."""
+    rng = np.random.default_rng(31)
+    cal = RestCalibrator(samples_required=1000)
+    scale = 0.97
+    for _ in range(1000):
+        a = (scale * G + rng.normal(0.0, 0.07), rng.normal(0.0, 0.07), rng.normal(0.0, 0.07))
+        assert cal.add((0.0, 0.0, 0.0), a)
+    assert cal.done and cal.restarts == 0
+    cal.reset()
+    for _ in range(10):
+        cal.add((0.0, 0.0, 0.0), (scale * G, 0.0, 0.0))
+    assert not cal.add((0.0, 0.0, 0.0), (scale * G + 0.7, 0.0, 0.0))
+    assert cal.last_reason.startswith("accelerating")
+    # and a grossly wrong magnitude is refused from the first sample
+    cal.reset()
+    assert not cal.add((0.0, 0.0, 0.0), (0.8 * G, 0.0, 0.0))
+
+
 @pytest.mark.parametrize("gyro,accel,reason", [
     ((0.3, 0.0, 0.0), (G, 0.0, 0.0), "rotating"),
     ((0.0, 0.0, 0.0), (G + 2.0, 0.0, 0.0), "accelerating"),
