@@ -12,9 +12,15 @@ its ``time_usec``, so latency = (time the dashboard handed the sample to Rerun) 
 includes the UDP hop, framing, decoding, batching and ``send_columns``.
 
 CPU: ``time.process_time()`` of this process over the run (all its threads, Rerun's
-included), as a percentage of one core. Targets: p99 < 20 ms, CPU < 30 %.
+included, until the recording is flushed), as a percentage of one core. Targets: p99 <
+20 ms, CPU < 30 %.
 
-Usage: ``python bench/live_latency.py [--seconds 10] [--batch-ms 10]``
+The ground station's .rrd is opened as ``vtvl sim``/``vtvl stream`` open theirs
+(:func:`groundstation.dashboard.viewer.open_dashboard`). Each dashboard run comes after
+a run of the link alone (Connection + decoding, no dashboard): the same-run baseline, so
+a busy machine shows up in both.
+
+Usage: ``python bench/live_latency.py [--seconds 10] [--batch-ms 10] [--repeats 3]``
 """
 
 from __future__ import annotations
@@ -88,17 +94,13 @@ def vehicle(port: int, seconds: float, ready) -> None:
     sock.close()
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--seconds", type=float, default=10.0)
-    ap.add_argument("--batch-ms", type=float, default=10.0)
-    ap.add_argument("--link-only", action="store_true",
-                    help="No dashboard: measure the link's own share of the CPU.")
-    args = ap.parse_args()
-
-    import rerun as rr
-
+def measure(seconds: float, batch_ms: float, dashboard: bool) -> dict:
+    """One run: a fresh ground station (Connection, and with ``dashboard`` a
+    LiveDashboard into an .rrd opened as ``vtvl sim``/``stream`` open theirs) receiving
+    ``seconds`` of the vehicle process's telemetry. CPU is this process's (all threads,
+    Rerun's included) from before the vehicle starts until the recording is flushed."""
     from groundstation.dashboard.live import LiveDashboard
+    from groundstation.dashboard.viewer import open_dashboard
     from groundstation.link.connection import Connection
 
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
@@ -106,28 +108,22 @@ def main() -> None:
         port = s.getsockname()[1]
     conn = Connection(f"udpin:127.0.0.1:{port}", heartbeat_hz=1.0)
     rrd = os.path.join(tempfile.mkdtemp(prefix="vtvl-bench-"), "live.rrd")
-    rec = rr.RecordingStream("vtvl", recording_id="live-bench")
-    rec.save(rrd)
+    board = open_dashboard(save=rrd, viewer=False) if dashboard else None
     latencies: list[np.ndarray] = []
-    timed = {"VehicleState", "Actuators", "ControllerRecord", "Imu", "TofRange", "Power", "Gnss",
-             "Attitude", "LocalPosition", "ServoOutputs"}
+    timed = {"VehicleState", "Actuators", "ControllerRecord", "Imu", "TofRange", "Power", "Gnss"}
+    # (ATTITUDE_QUATERNION / LOCAL_POSITION_NED carry ms stamps of wall time mod 2^32 ms,
+    # SERVO_OUTPUT_RAW 32-bit us stamps that wrap: not comparable with the wall clock)
 
     def hook(kind: str, veh_s: np.ndarray) -> None:
         if kind in timed:
-            now = time.time()
-            if kind in ("Attitude", "LocalPosition"):   # ms stamps: wall time mod 2^32 ms
-                return
-            if kind == "ServoOutputs":                 # 32-bit us stamps wrap
-                return
-            latencies.append(now - veh_s)
+            latencies.append(time.time() - veh_s)
 
-    dash = LiveDashboard(rec, batch_interval_s=args.batch_ms / 1e3, logged_hook=hook)
-    if args.link_only:
-        dash.close()
-    else:
+    dash = None
+    if board is not None:
+        dash = LiveDashboard(board.rec, batch_interval_s=batch_ms / 1e3, logged_hook=hook)
         dash.attach(conn)
     ready = mp.Event()
-    proc = mp.Process(target=vehicle, args=(port, args.seconds, ready), daemon=True)
+    proc = mp.Process(target=vehicle, args=(port, seconds, ready), daemon=True)
     proc.start()
     time.sleep(0.5)   # imports done in the child before the clock starts
     cpu0, wall0 = time.process_time(), time.perf_counter()
@@ -135,30 +131,70 @@ def main() -> None:
     ready.set()
     while proc.is_alive() or time.perf_counter() - wall0 < 0.2:
         conn.poll(0.002)
-        if not proc.is_alive() and time.perf_counter() - wall0 > args.seconds + 0.5:
+        if not proc.is_alive() and time.perf_counter() - wall0 > seconds + 0.5:
             break
     for _ in range(20):
         conn.poll(0.002)
-    dash.close()
+    if dash is not None:
+        dash.close()
+        board.close()
     wall = time.perf_counter() - wall0
     cpu = time.process_time() - cpu0
     ru1 = resource.getrusage(resource.RUSAGE_SELF)
     conn.close()
-    rec.flush()
+    proc.join()
     lat_ms = np.concatenate(latencies) * 1e3 if latencies else np.zeros(0)
-    received = sum(conn.stats.rx_counts.values())
-    print(f"live_latency: {args.seconds:.0f} s of telemetry, {received} messages received "
-          f"({received / args.seconds:.0f} msg/s), {len(lat_ms)} timed samples logged, "
-          f"batch interval {args.batch_ms:g} ms")
-    if len(lat_ms):
-        print(f"  latency send -> logged: p50 {np.percentile(lat_ms, 50):.2f} ms, "
-              f"p99 {np.percentile(lat_ms, 99):.2f} ms, max {lat_ms.max():.2f} ms "
-              f"(target p99 < 20 ms)")
-    user = ru1.ru_utime - ru0.ru_utime
-    system = ru1.ru_stime - ru0.ru_stime
-    print(f"  ground station CPU: {100 * cpu / wall:.1f} % of one core over {wall:.1f} s "
-          f"(user {user:.2f} s, system {system:.2f} s; target < 30 %)")
-    print(f"  recording: {rrd} ({os.path.getsize(rrd) / 1e6:.1f} MB)")
+    return {"received": sum(conn.stats.rx_counts.values()), "latency_ms": lat_ms,
+            "cpu_pct": 100.0 * cpu / wall, "wall_s": wall,
+            "user_s": ru1.ru_utime - ru0.ru_utime, "system_s": ru1.ru_stime - ru0.ru_stime,
+            "rrd": rrd if dashboard else None}
+
+
+def report(label: str, seconds: float, r: dict) -> None:
+    lat = r["latency_ms"]
+    line = (f"  {label}: {r['received']} messages ({r['received'] / seconds:.0f} msg/s); "
+            f"CPU {r['cpu_pct']:.1f} % of one core over {r['wall_s']:.1f} s "
+            f"(user {r['user_s']:.2f} s, system {r['system_s']:.2f} s)")
+    if len(lat):
+        line += (f"; latency p50 {np.percentile(lat, 50):.2f} ms, "
+                 f"p99 {np.percentile(lat, 99):.2f} ms, max {lat.max():.2f} ms "
+                 f"({len(lat)} timed samples)")
+    if r["rrd"]:
+        line += f"; .rrd {os.path.getsize(r['rrd']) / 1e6:.1f} MB"
+    print(line)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--seconds", type=float, default=10.0)
+    ap.add_argument("--batch-ms", type=float, default=10.0)
+    ap.add_argument("--repeats", type=int, default=3,
+                    help="Runs of the dashboard, each after a run of the link alone.")
+    ap.add_argument("--link-only", action="store_true",
+                    help="Only the link's own runs (no dashboard).")
+    args = ap.parse_args()
+    print(f"live_latency: {args.seconds:g} s of telemetry per run, batch interval "
+          f"{args.batch_ms:g} ms; each dashboard run after a run of the link alone (the "
+          f"same-run baseline: Connection + decoding, no dashboard)")
+    full, link = [], []
+    for k in range(args.repeats):
+        link.append(measure(args.seconds, args.batch_ms, dashboard=False))
+        report(f"run {k + 1} link alone", args.seconds, link[-1])
+        if args.link_only:
+            continue
+        full.append(measure(args.seconds, args.batch_ms, dashboard=True))
+        report(f"run {k + 1} dashboard ", args.seconds, full[-1])
+    base = float(np.median([r["cpu_pct"] for r in link]))
+    print(f"  median: link alone {base:.1f} % of one core", end="")
+    if full:
+        cpu = float(np.median([r["cpu_pct"] for r in full]))
+        p50 = float(np.median([np.percentile(r["latency_ms"], 50) for r in full]))
+        p99 = [np.percentile(r["latency_ms"], 99) for r in full]
+        print(f"; with the dashboard {cpu:.1f} % (the dashboard's share {cpu - base:.1f} "
+              f"points); latency p50 {p50:.2f} ms, p99 {float(np.median(p99)):.2f} ms "
+              f"(worst run {max(p99):.2f} ms). Targets: p99 < 20 ms, CPU < 30 %")
+    else:
+        print()
 
 
 if __name__ == "__main__":

@@ -80,7 +80,7 @@ def replay_command(
         fail(f"cannot read {file}: {exc.strerror or exc}")
     try:
         dash = open_dashboard(save=save, web=web, viewer=None if save is None else web,
-                              grpc_port=grpc_port, web_port=web_port)
+                              grpc_port=grpc_port, web_port=web_port, footer=True)
     except (ViewerError, OSError) as exc:
         fail(f"cannot start the viewer: {exc}")
     bar = _progress_bar()

@@ -202,7 +202,7 @@ def _save_from_tlog(tlog: Path, save: Path) -> None:
     from groundstation.dashboard.replay import replay_tlog
     from groundstation.dashboard.viewer import open_dashboard
 
-    dash = open_dashboard(save=save, viewer=False)
+    dash = open_dashboard(save=save, viewer=False, footer=True)
     try:
         replay_tlog(tlog, dash.rec)
     finally:

@@ -91,7 +91,7 @@ def save_recording(tlog: Path, save: Path) -> str:
     from groundstation.dashboard.replay import replay_tlog
     from groundstation.dashboard.viewer import open_dashboard
 
-    dash = open_dashboard(save=save, viewer=False)
+    dash = open_dashboard(save=save, viewer=False, footer=True)
     try:
         replay_tlog(tlog, dash.rec)
     finally:

@@ -14,7 +14,10 @@ costs ~40 us per entity whatever its width, a ``send_columns`` ~70 us per call w
 its length. So a batch of one row is ``rec.log``-ged (the SDK's chunk batcher coalesces
 rows into large chunks), longer batches go through ``send_columns``, and the component
 arrays are built here straight from NumPy (no archetype objects, no per-call
-validation).
+validation). Rows and their times go straight to the SDK's native layer
+(``rerun_bindings.log_arrow_msg`` and ``set_time_*_nanos``, what ``rec.log`` and
+``rec.set_time`` call after checking their arguments: the checks cost more than the
+logging; ``rerun-sdk~=0.41.0`` is pinned).
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 import rerun as rr
+import rerun_bindings as _native
 
 from groundstation.dashboard import geometry as geo
 from groundstation.dashboard import paths as P
@@ -154,19 +158,29 @@ _TIME_SET = threading.local()   # Rerun's set_time is per thread: so is this cac
 
 
 def _at(rec: rr.RecordingStream, t: Times, i: int) -> None:
-    """``set_time`` for row ``i`` (skipped when this thread already set that time:
-    ~25 us a call, and a batch logs many entities at one time)."""
-    veh = float(t.vehicle_s[i])
-    recv = None if t.receive_s is None else float(t.receive_s[i])
-    key = (id(rec), veh, recv)
-    if getattr(_TIME_SET, "key", None) == key:
-        return
-    rec.set_time(P.TIMELINE_VEHICLE, duration=veh)
-    if recv is not None:
-        rec.set_time(P.TIMELINE_RECEIVE, timestamp=recv)
-    else:
-        rec.disable_timeline(P.TIMELINE_RECEIVE)
-    _TIME_SET.key = key
+    """Set this thread's time to row ``i`` of ``t``: each timeline only when it changes
+    (a batch logs many entities at one time, and records of one step share the vehicle
+    time)."""
+    veh_ns = round(float(t.vehicle_s[i]) * 1e9)
+    recv_ns = None if t.receive_s is None else round(float(t.receive_s[i]) * 1e9)
+    native = rec.to_native()
+    last = getattr(_TIME_SET, "last", None)
+    if last is None or last[0] is not native:
+        last = (native, None, False)
+    if last[1] != veh_ns:
+        _native.set_time_duration_nanos(P.TIMELINE_VEHICLE, veh_ns, recording=native)
+    if last[2] is False or last[2] != recv_ns:
+        if recv_ns is None:
+            _native.disable_timeline(P.TIMELINE_RECEIVE, recording=native)
+        else:
+            _native.set_time_timestamp_nanos_since_epoch(P.TIMELINE_RECEIVE, recv_ns,
+                                                         recording=native)
+    _TIME_SET.last = (native, veh_ns, recv_ns)
+
+
+def _log_row(rec: rr.RecordingStream, path: str, batches: dict) -> None:
+    """One temporal row of ``batches`` (descriptor -> instances) at this thread's time."""
+    _native.log_arrow_msg(path, components=batches, static_=False, recording=rec.to_native())
 
 
 def _emit(rec: rr.RecordingStream, path: str, t: Times,
@@ -180,8 +194,7 @@ def _emit(rec: rr.RecordingStream, path: str, t: Times,
     if n <= ROW_MODE_MAX_ROWS:
         for i in range(n):
             _at(rec, t, i)
-            rec.log(path, [_ArrowColumn(c.descriptor, flat.slice(i * k, k))
-                           for c, flat, k in built])
+            _log_row(rec, path, {c.descriptor: flat.slice(i * k, k) for c, flat, k in built})
         return
     cols = [_ArrowColumn(c.descriptor, pa.ListArray.from_arrays(
         pa.array(np.arange(0, n * k + 1, k, dtype=np.int32)), flat)) for c, flat, k in built]
@@ -442,6 +455,10 @@ def log_servo_outputs(rec: rr.RecordingStream, t: Times, pwm_us: np.ndarray) -> 
 
 
 # --- controller and setpoints --------------------------------------------------------
+def _pid_path(axis: int, loop: int) -> str:
+    return P.pid(_AXIS_NAMES.get(axis, f"axis{axis}"), _LOOP_NAMES.get(loop, f"loop{loop}"))
+
+
 def log_controller(rec: rr.RecordingStream, t: Times, *, axis: np.ndarray, loop: np.ndarray,
                    setpoint: np.ndarray, terms: np.ndarray) -> None:
     """VTVL_CONTROLLER rows: per (axis, loop) one row [P, I, D, FF, output, setpoint],
@@ -455,18 +472,19 @@ def log_controller(rec: rr.RecordingStream, t: Times, *, axis: np.ndarray, loop:
     scale = np.where(loop == int(Loop.POSITION), 1.0, _DEG)
     rows = np.concatenate([np.asarray(terms, dtype=np.float64),
                            (np.asarray(setpoint, dtype=np.float64) * scale)[:, None]], axis=1)
-    key = axis * 16 + loop
-    keys = np.unique(key)
-    if len(keys) == 1:
-        a, lp = divmod(int(keys[0]), 16)
-        _scalars(rec, P.pid(_AXIS_NAMES.get(a, f"axis{a}"), _LOOP_NAMES.get(lp, f"loop{lp}")),
-                 t, rows)
+    paths = [_pid_path(a, lp) for a, lp in zip(axis.tolist(), loop.tolist(), strict=True)]
+    if ROW_MODE_MAX_ROWS >= 1 and len(set(paths)) == len(paths):
+        # the usual live batch: one record per loop (one step's nine), each a logged row
+        values = pa.array(rows.reshape(-1))
+        k = rows.shape[1]
+        for i, path in enumerate(paths):
+            _at(rec, t, i)
+            _log_row(rec, path, {_SCALARS.descriptor: values.slice(i * k, k)})
         return
-    for k in keys.tolist():
-        a, lp = divmod(int(k), 16)
-        sel = key == k
-        _scalars(rec, P.pid(_AXIS_NAMES.get(a, f"axis{a}"), _LOOP_NAMES.get(lp, f"loop{lp}")),
-                 t.select(sel), rows[sel])
+    key = axis * 16 + loop
+    for kk in np.unique(key).tolist():
+        sel = key == kk
+        _scalars(rec, _pid_path(*divmod(int(kk), 16)), t.select(sel), rows[sel])
 
 
 def log_setpoint(rec: rr.RecordingStream, t: Times, *, q: np.ndarray, alt_m: np.ndarray,

@@ -10,6 +10,14 @@ it), then connects the recording to that proxy. The child is ended with the sess
 ``.rrd``; otherwise a native viewer when a display exists, else (or with ``web=True``)
 the web viewer on 127.0.0.1, whose URL :attr:`Dashboard.url` holds. Several sinks can
 be combined (``save`` with a viewer tees to both).
+
+The ``.rrd`` is written without the RRD footer unless ``footer=True``: the footer is a
+manifest of every chunk, and the SDK's file sink keeps that manifest in memory until
+the file is closed, so a live session's memory grew with its length (~0.3 MB per 1000
+chunks; ``bench/rerun_memory.py``). Without it the file is a valid, streamable RRD (the
+viewer, ``rerun.chunk.RrdReader(...).stream()`` and ``vtvl`` read it; ``rerun rrd
+optimize F.rrd -o G.rrd`` adds a footer). Batch replays, whose chunk count is bounded
+and small, keep the footer (random access for tools like ``LazyStore``).
 """
 
 from __future__ import annotations
@@ -192,7 +200,8 @@ def new_recording(recording_id: str | None = None) -> rr.RecordingStream:
 
 def open_dashboard(*, save: str | os.PathLike[str] | None = None, web: bool = False,
                    viewer: bool | None = None, recording_id: str | None = None,
-                   grpc_port: int | None = None, web_port: int | None = None) -> Dashboard:
+                   grpc_port: int | None = None, web_port: int | None = None,
+                   footer: bool = False) -> Dashboard:
     """A recording with its sinks chosen as ``vtvl replay``/``sim`` promise.
 
     Parameters
@@ -201,6 +210,8 @@ def open_dashboard(*, save: str | os.PathLike[str] | None = None, web: bool = Fa
     web : serve the web viewer on 127.0.0.1 (the URL is ``Dashboard.url``).
     viewer : show a viewer. None: only when not saving; a native one when a display
         exists, else the web viewer.
+    footer : end the ``.rrd`` with the RRD footer (a batch replay); False (default, a
+        live session of any length) keeps the SDK's memory bounded (module docstring).
     """
     rec = new_recording(recording_id)
     if viewer is None:
@@ -217,11 +228,11 @@ def open_dashboard(*, save: str | os.PathLike[str] | None = None, web: bool = Fa
     if save is not None:
         dash.save_path = Path(save)
         dash.save_path.parent.mkdir(parents=True, exist_ok=True)
-        file_sinks.append(rr.FileSink(str(dash.save_path)))
+        file_sinks.append(rr.FileSink(str(dash.save_path), write_footer=footer))
         sinks.append(str(dash.save_path))
     all_sinks = grpc_sinks + file_sinks
     if len(all_sinks) == 1 and file_sinks:
-        rec.save(str(dash.save_path))
+        rec.save(str(dash.save_path), write_footer=footer)
     elif len(all_sinks) == 1:
         rec.connect_grpc(proxy_url(dash.viewer.grpc_port))
     elif all_sinks:
