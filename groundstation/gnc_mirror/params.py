@@ -268,6 +268,20 @@ Landing: LAND_SPEED 0.25 m/s (was 0.3) and LAND_DET_TIME 0.3 s (was 1.0): gusts 
 horizontal speed at contact (the touchdown metric is the 3-D speed) and every second
 spent on the legs with the motors running and the wind pushing let the TVC loop fight
 the ground until the vehicle tripped (47 of 100 campaign seeds tipped over at 1.0 s).
+Second pass (issue 4 campaign, 84 -> 96 of 100): the final 0.3 m (LAND_SLOW_ALT) at
+LAND_SPEED_LOW 0.12 m/s takes the vertical speed at contact from 0.27 to 0.13-0.16 m/s;
+it must stay above the touchdown detector's 0.1 m/s climb-rate gate with margin, or the
+detector could see "stopped" in the air. LAND_DET_TIME 0.1 s (was 0.3): the same
+mechanism as before, shorter -- the time the legs spend lightly loaded under a running
+fan is what slides and trips the vehicle. LAND_SPOOL_TIME (a ramp of the main thrust to
+zero after land detect, attitude held) is 0 = off: ramps of 0.5-1.5 s made tip-overs
+more frequent in the campaign, for the same reason (README "Flight performance").
+Thrust-loss failsafe (FS_THR_*): the condition never held for a single slow-loop step
+in any built-in scenario but fault-thrust (seeds 0-4, and the 100-seed landing
+campaigns), so FS_THR_TIME 0.2 s costs no false alarms and trips ~0.25 s after the
+altitude loop saturates; FS_THR_SINK 0.3 m/s is above LAND's 0.25 m/s; FS_THR_TILT
+25 deg keeps a tumbling vehicle (fault-servo: saturated and sinking at 36 deg of tilt)
+the tilt failsafe's case; FS_THR_MAX 1.0 is the last 5 % of thrust THR_MAX keeps back.
 """
 
 

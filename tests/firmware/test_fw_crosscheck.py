@@ -11,6 +11,11 @@ in double, control and mixer in float32, core/gnc_real.h): attitude quaternion w
 1e-6 per component, every PWM channel within 0.01 us, the flight-mode sequence identical
 step for step. Measured: quaternion 0 (bit-identical), PWM 7e-4 us. The all-float32 build
 (``vtvl_replay_f32``) is reported beside it and held to looser bounds.
+
+A second recording, ``fault-thrust`` (main thrust to 60 % in POS_HOLD), covers what the
+main flight never does: the thrust-loss failsafe tripping (issue 8 row 19), LAND level
+at the raised thrust limit FS_THR_MAX, the hard touchdown and the disarm -- held to the
+same tolerances.
 """
 
 from __future__ import annotations

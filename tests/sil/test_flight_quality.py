@@ -9,7 +9,8 @@ and this file says so (a strict xfail): the GNSS error itself (Gauss-Markov, 1.5
 60 s) wanders 1.3-3.3 m over those 30 s on these seeds, and the IMU cannot bridge 30 s
 (accelerometer bias random walk). What is asserted instead is that the vehicle stays
 within 1 m of the GNSS error's own excursion: the loss is the sensor's, not the loops'.
-The landing campaign target (95 of 100) is not met either (84 of 100, README).
+The landing campaign target (95 of 100) is met, by one seed: 96 of 100 (README; the four
+failures are horizontal speed at contact from the navigation's velocity error).
 """
 
 from __future__ import annotations
@@ -90,18 +91,20 @@ def test_altitude_step(seed):
 
 def test_takeoff_hover_land_with_gusts_lands_softly_and_upright():
     """Issue target: touchdown < 0.5 m/s and < 5 deg in >= 95 of 100 seeds. Measured
-    (README): 84 of 100, so on seeds 0-9 one failure (seed 4) is what the defaults do
-    today; this guards that level and the touchdown figures, not the 95 % target."""
+    (README): 96 of 100, none of seeds 0-9 failing (0.15-0.35 m/s, median 0.24; before
+    the slow final descent and the 0.1 s land detect: seed 4 failed and the median was
+    0.33); this guards that level on ten seeds, the 100-seed figure is the README's."""
     sc = scenarios.get("takeoff-hover-land-gust")
     assert sc.gust_max_m_s == 3.0 and sc.start == "pad"
     results = run_campaign(sc, 10, jobs=2)
     for m in results:
         assert m["touchdown_speed_m_s"] is not None, m
     fails = [m["seed"] for m in results if failed(m, sc)]
-    assert len(fails) <= 1, fails
+    assert fails == []
     speeds = sorted(m["touchdown_speed_m_s"] for m in results)
-    assert speeds[len(speeds) // 2] < 0.4
-    assert max(m["touchdown_tilt_deg"] for m in results) < 5.0
+    assert speeds[len(speeds) // 2] < 0.3
+    assert max(speeds) < 0.45
+    assert max(m["touchdown_tilt_deg"] for m in results) < 2.0
 
 
 def test_paper_set_still_flies_and_reports_its_metrics():
