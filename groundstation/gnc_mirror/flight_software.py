@@ -597,7 +597,6 @@ class FlightSoftware:
     def _slow_loop(self, now_us: int) -> None:
         st = self.state
         nav = self.nav
-        dts = self._dt_slow_s
         q = st.q
         # battery
         pw = self._pending_power
@@ -747,11 +746,14 @@ class FlightSoftware:
         """On the pad after land detect: main thrust ramped linearly from its value at
         detect to zero over LAND_SPOOL_TIME, attitude held level, then disarm.
 
-        Cutting the fan at once spins its rotor down in ~0.15 s (VEHICLE.md "EDF spool"):
-        the reaction torque about x_B (~0.13 N m) is the roll fans' direction, which they
-        cannot oppose (defect 5), and the legs take the full weight at once while the
-        wind still pushes; ramped, the reaction is a tenth and the TVC keeps the vehicle
-        upright while it settles on its legs.
+        Why it exists: cutting the fan spins its rotor down in ~0.15 s (VEHICLE.md "EDF
+        spool"), and that reaction torque about x_B (~0.13 N m) is in the roll fans'
+        direction, which they cannot oppose (defect 5); ramped, it is a fraction of that.
+        Why it is off by default (LAND_SPOOL_TIME 0): in the landing campaign the ramp
+        made tip-overs more frequent -- while the fan still carries most of the weight
+        the legs are light, gusts slide the vehicle and the legs' friction trips it
+        (README "Flight performance (SIL)"). A vehicle with two-way roll authority or a
+        larger reaction fraction may want it.
         """
         st = self.state
         sp = st.setpoint

@@ -679,6 +679,7 @@ void FlightSoftware::touchdown(int64_t now_us) {
 
 // On the pad after land detect: main thrust ramped linearly from its value at detect to
 // zero over LAND_SPOOL_TIME, attitude held level, then disarm (the mirror's _spool_down).
+// Off by default (0): in the SIL landing campaign the ramp made tip-overs more frequent.
 void FlightSoftware::spool_down(int64_t now_us) {
     FlightState& st = state;
     const Setpoint& sp = st.setpoint;
