@@ -140,6 +140,7 @@
       <entry value="8" name="VTVL_FAILSAFE_LOW_BATTERY"><description>Battery below FS_BATT_LOW: land.</description></entry>
       <entry value="16" name="VTVL_FAILSAFE_GNSS_LOST"><description>GNSS lost in position hold: fall back to altitude hold.</description></entry>
       <entry value="32" name="VTVL_FAILSAFE_TOF_INVALID"><description>ToF invalid in altitude hold: altitude from IMU only, land.</description></entry>
+      <entry value="64" name="VTVL_FAILSAFE_THRUST_LOST"><description>Main thrust lost: the altitude loop saturated while sinking for FS_THR_TIME: land level at FS_THR_MAX (latched until disarm).</description></entry>
     </enum>
     <enum name="MAV_CMD">
       <entry value="44500" name="MAV_CMD_VTVL_SETPOINT" hasLocation="false" isDestination="false">

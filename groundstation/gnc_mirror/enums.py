@@ -84,6 +84,7 @@ class Failsafe(IntFlag):
     LOW_BATTERY = 8
     GNSS_LOST = 16
     TOF_INVALID = 32
+    THRUST_LOST = 64
 
 
 #: (Python enum, dialect enum name, prefix of its entries' names)

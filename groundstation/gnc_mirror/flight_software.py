@@ -527,8 +527,10 @@ class FlightSoftware:
         flags, action, reason = self.failsafe.update(
             now_us, mode, st.last_imu_us, st.last_link_us, st.tilt_rad, st.battery_v,
             st.last_gnss_us, st.last_tof_us)
+        if st.thrust_lost:   # latched until disarm; its own STATUSTEXT was sent
+            flags |= Failsafe.THRUST_LOST
         if flags != st.failsafe_flags:
-            new = flags & ~st.failsafe_flags
+            new = flags & ~st.failsafe_flags & ~Failsafe.THRUST_LOST
             if new:
                 names = ", ".join(f.name for f in Failsafe if f & new)
                 self._event(Severity.WARNING, f"failsafe: {names}")

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field, replace
 
 import pytest
 
-from groundstation.gnc_mirror.enums import FlightMode
+from groundstation.gnc_mirror.enums import Failsafe, FlightMode
 from groundstation.gnc_mirror.params import PARAM_DEFS, ParamTable
 from groundstation.link.statustext import StatusTextAssembler
 from groundstation.sil.runner import RunOptions, run
@@ -26,6 +26,7 @@ class Seen:
 
     texts: list[tuple[float, str]] = field(default_factory=list)
     modes: list[tuple[float, int]] = field(default_factory=list)
+    failsafe_flags: list[tuple[float, int]] = field(default_factory=list)
     link_events: list[tuple[float, str]] = field(default_factory=list)
     gcs: object = None
     assembler: StatusTextAssembler = field(default_factory=StatusTextAssembler)
@@ -38,6 +39,8 @@ class Seen:
                     self.texts.append((vehicle.t_s, text))
             elif m.get_type() == "HEARTBEAT" and m.get_srcSystem() == 1:
                 self.modes.append((vehicle.t_s, m.custom_mode))
+            elif m.get_type() == "VTVL_STATE" and m.get_srcSystem() == 1:
+                self.failsafe_flags.append((vehicle.t_s, m.failsafe_flags))
 
     def on_gcs(self, gcs) -> None:
         self.gcs = gcs
@@ -225,6 +228,8 @@ def test_row19_thrust_loss_trips_the_failsafe_reported_and_lands():
     assert FlightMode.POS_HOLD not in after
     assert [s for _, s in seen.texts].count(
         "failsafe: thrust lost (saturated while sinking), landing") == 1
+    lost = [t for t, f in seen.failsafe_flags if f & Failsafe.THRUST_LOST]
+    assert lost and t_fs - 0.1 < lost[0] < t_fs + 0.1, seen.failsafe_flags[-5:]
     m = res.metrics
     assert not m["crashed"] and not res.vehicle.sim.truth.tipped_over
     assert m["touchdown_tilt_deg"] < 5.0 and m["max_tilt_deg"] < 10.0
@@ -239,5 +244,6 @@ def test_row19_thrust_loss_failsafe_off_by_its_parameter():
     res = _fly(scenarios.get("fault-thrust").with_duration(8.0), seen,
                {"FS_THR_ENABLE": 0})
     assert seen.first_text("thrust lost") is None, seen.texts
+    assert not any(f & Failsafe.THRUST_LOST for _, f in seen.failsafe_flags)
     assert res.vehicle.fs.state.mode == FlightMode.POS_HOLD
     assert res.metrics["touchdown_speed_m_s"] > THRUST_LOSS_TOUCHDOWN_BEFORE_M_S - 0.05

@@ -29,7 +29,7 @@ from typing import Any
 import pytest
 
 from groundstation import dialect
-from groundstation.gnc_mirror.enums import FlightMode
+from groundstation.gnc_mirror.enums import Failsafe, FlightMode
 from groundstation.gnc_mirror.params import PARAM_BY_NAME
 from groundstation.hil import sitl
 from groundstation.hil.flight import fly
@@ -64,6 +64,7 @@ class Seen:
 
     texts: list[tuple[float, str]] = field(default_factory=list)
     modes: list[tuple[float, int]] = field(default_factory=list)
+    failsafe_flags: list[tuple[float, int]] = field(default_factory=list)
     assembler: StatusTextAssembler = field(default_factory=StatusTextAssembler)
 
     def on_poll(self, vehicle, msgs) -> None:
@@ -76,6 +77,8 @@ class Seen:
                     self.texts.append((vehicle.t_s, text))
             elif m.get_type() == "HEARTBEAT":
                 self.modes.append((vehicle.t_s, m.custom_mode))
+            elif m.get_type() == "VTVL_STATE" and m.get_srcSystem() == 1:
+                self.failsafe_flags.append((vehicle.t_s, m.failsafe_flags))
 
     def first_text(self, needle: str) -> float | None:
         return next((t for t, s in self.texts if needle.lower() in s.lower()), None)
@@ -363,6 +366,8 @@ def test_row19_thrust_loss_trips_the_failsafe_reported_and_lands(sitl_exe, recor
     assert fault_s + 0.2 < t_fs < fault_s + 1.0, (t_fs, seen.texts)
     assert [s for _, s in seen.texts].count(
         "failsafe: thrust lost (saturated while sinking), landing") == 1, seen.texts
+    lost = [t for t, f in seen.failsafe_flags if f & Failsafe.THRUST_LOST]
+    assert lost and t_fs - 0.1 < lost[0] < t_fs + 0.1, seen.failsafe_flags[-5:]
     after = seen.mode_after(t_fs)
     assert int(FlightMode.LAND) in after and after[-1] == int(FlightMode.DISARMED), after
     assert int(FlightMode.POS_HOLD) not in after

@@ -408,12 +408,15 @@ ActuatorPwm FlightSoftware::step(int64_t now_us, const ImuSample* imu, const Tof
     bool has_action = false;
     FlightMode action = mode;
     char reason[64];
-    const uint16_t flags = failsafe.update(
+    uint16_t flags = failsafe.update(
         now_us, mode, st.last_imu_us, st.last_link_us, static_cast<double>(st.tilt_rad),
         st.has_battery, st.battery_v, st.last_gnss_us, st.last_tof_us, has_action, action,
         reason, sizeof(reason));
+    // latched until disarm; its own STATUSTEXT was sent when it tripped
+    if (st.thrust_lost) flags = static_cast<uint16_t>(flags | kFsThrustLost);
     if (flags != st.failsafe_flags) {
-        const uint16_t fresh = static_cast<uint16_t>(flags & ~st.failsafe_flags);
+        const uint16_t fresh =
+            static_cast<uint16_t>(flags & ~st.failsafe_flags & ~kFsThrustLost);
         if (fresh) {
             char text[51];
             copy_text(text, sizeof(text), "failsafe: ");

@@ -18,7 +18,8 @@ static_assert(static_cast<int>(gnc::FlightMode::LAND) == VTVL_FLIGHT_MODE_LAND, 
 static_assert(static_cast<int>(gnc::FlightMode::KILL) == VTVL_FLIGHT_MODE_KILL, "");
 constexpr int I(int v) { return v; }
 static_assert(I(gnc::kFsImuStale) == I(VTVL_FAILSAFE_IMU_STALE) &&
-              I(gnc::kFsTofInvalid) == I(VTVL_FAILSAFE_TOF_INVALID), "");
+              I(gnc::kFsTofInvalid) == I(VTVL_FAILSAFE_TOF_INVALID) &&
+              I(gnc::kFsThrustLost) == I(VTVL_FAILSAFE_THRUST_LOST), "");
 static_assert(I(gnc::kEstImuHealthy) == I(VTVL_ESTIMATOR_IMU_HEALTHY) &&
               I(gnc::kEstGnssRejected) == I(VTVL_ESTIMATOR_GNSS_REJECTED), "");
 static_assert(I(gnc::kSpAttitudeQuat) == I(VTVL_SETPOINT_MASK_ATTITUDE_QUAT) &&

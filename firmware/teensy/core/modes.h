@@ -36,6 +36,7 @@ enum FailsafeBits : uint16_t {
     kFsLowBattery = 8,
     kFsGnssLost = 16,
     kFsTofInvalid = 32,
+    kFsThrustLost = 64,  // latched by the thrust-loss detector, not FailsafeMonitor
 };
 // VTVL_ESTIMATOR_FLAGS bits
 enum EstimatorBits : uint16_t {
