@@ -7,7 +7,11 @@ file, and sending a command every 10 simulated seconds. Reported:
 
 * messages received, commands sent and acknowledged;
 * tlog records written against frames received + sent (nothing lost);
-* ground-station memory (RSS) after warm-up and at the end (target: growth < 10 %);
+* ground-station memory (RSS) after warm-up and at the end (target: growth < 10 %). The
+  SIL vehicle flies in this process too, and its simulator keeps the whole flight's
+  trace for the metrics (22 doubles every 10 ms: ~16 MB per 15 min, the vehicle's, not
+  the ground station's): its growth is reported and taken out of the ground station's
+  figure;
 * the worst latency from the vehicle packing a VTVL_STATE to the ground station
   decoding it (wall time, in this one process), and the real-time factor.
 
@@ -27,6 +31,7 @@ from groundstation.link.faults import parse_link_faults
 from groundstation.link.tlog import index_tlog
 from groundstation.sil.runner import RunOptions, run
 from groundstation.sim import scenarios
+from groundstation.sim.metrics import TRACE_COLUMNS
 from groundstation.vehicle import DEFAULT_VEHICLE
 
 COMMAND_PERIOD_S = 10.0
@@ -40,6 +45,11 @@ def rss_mb() -> float:
     return float("nan")
 
 
+def trace_mb(vehicle) -> float:
+    """The simulator's flight trace held in this process [MB] (flat doubles)."""
+    return len(vehicle.trace) * sum(TRACE_COLUMNS.values()) * 8 / 1e6
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--sim-s", type=float, default=3600.0)
@@ -48,6 +58,7 @@ def main() -> None:
 
     sc = replace(scenarios.get("hover"), duration_s=a.sim_s)
     state = {"gcs": None, "sent": 0, "acked": 0, "next_cmd_s": 5.0, "rss_warm": None,
+             "trace_warm": 0.0,
              "worst_ms": 0.0, "sent_wall": {}, "received": 0, "vehicle": None}
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -92,6 +103,7 @@ def main() -> None:
                 state["next_cmd_s"] = t + COMMAND_PERIOD_S
             if state["rss_warm"] is None and t >= 60.0:
                 state["rss_warm"] = rss_mb()
+                state["trace_warm"] = trace_mb(vehicle)
 
         wall0 = time.perf_counter()
         # one 2200 mAh pack lasts ~3 min of hover: the soak's simulated pack is 40x larger
@@ -101,6 +113,7 @@ def main() -> None:
                                  on_gcs=on_gcs, on_poll=on_poll), plant=plant)
         wall = time.perf_counter() - wall0
         rss_end = rss_mb()
+        trace_growth = trace_mb(res.vehicle) - state["trace_warm"]
         view.close()
         stats = res.gcs_stats
         records = len(index_tlog(tlog, warn=False).time_us)
@@ -109,6 +122,7 @@ def main() -> None:
 
     warm = state["rss_warm"] or float("nan")
     growth = (rss_end - warm) / warm * 100.0
+    gs_growth = (rss_end - warm - trace_growth) / warm * 100.0
     print(f"soak: {a.sim_s:.0f} s simulated in {wall:.0f} s wall "
           f"({a.sim_s / wall:.1f}x real time), link faults {a.faults}")
     print(f"  messages received {stats['rx_messages']}  bad CRC {stats['bad_crc']}  "
@@ -117,8 +131,9 @@ def main() -> None:
     print(f"  tlog records {records} vs frames received+sent {frames} "
           f"({'nothing lost' if records >= frames else f'{frames - records} LOST'}; "
           f"the recorder adds link-outage marks)")
-    print(f"  ground-station RSS after warm-up {warm:.0f} MB, at the end {rss_end:.0f} MB "
-          f"({growth:+.1f} %; target < +10 %)  dashboard .rrd {rrd_mb:.0f} MB")
+    print(f"  process RSS after warm-up {warm:.0f} MB, at the end {rss_end:.0f} MB "
+          f"({growth:+.1f} %), of which the simulator's flight trace +{trace_growth:.0f} MB; "
+          f"ground station {gs_growth:+.1f} % (target < +10 %)  dashboard .rrd {rrd_mb:.0f} MB")
     print(f"  worst VTVL_STATE latency (pack -> decode, wall) {state['worst_ms']:.1f} ms")
     print(f"  flight: crashed={res.metrics['crashed']} "
           f"attitude RMS {res.metrics['attitude_error_rms_deg']:.2f} deg")

@@ -20,6 +20,7 @@ VTVL_* messages arrive, so a vtvl vehicle is not drawn twice.
 
 from __future__ import annotations
 
+import ctypes
 import math
 import threading
 import time
@@ -47,6 +48,12 @@ TRAJECTORY_MAX_POINTS = 3000
 #: keep every sample.
 SCENE_MIN_INTERVAL_S = 1.0 / 30.0
 _SEVERITY_LEVEL = ["CRITICAL", "CRITICAL", "CRITICAL", "ERROR", "WARN", "INFO", "INFO", "DEBUG"]
+
+#: How often the flusher hands glibc's free heap back to the OS [s of wall time]: a long
+#: session's many small short-lived allocations leave free but resident pages
+#: (``bench/soak.py``: ~8 MB over 15 simulated minutes that ``malloc_trim`` releases);
+#: a trim takes about a millisecond.
+FREE_HEAP_TRIM_INTERVAL_S = 30.0
 
 #: ``hook(kind, vehicle_times_s)`` after each batch of ``kind`` was handed to Rerun.
 LoggedHook = Callable[[str, np.ndarray], None]
@@ -89,6 +96,7 @@ class LiveDashboard:
         self._last_q: tuple[float, float, float, float] | None = None
         self._stats_next_wall = 0.0
         self._scene_last_s: dict[str, float] = {}
+        self._trim_next_wall = time.monotonic() + FREE_HEAP_TRIM_INTERVAL_S
         self._closed = False
         self.batches_logged = 0
         self.samples_logged = 0
@@ -245,6 +253,10 @@ class LiveDashboard:
             if self.logged_hook is not None:
                 self.logged_hook(kind, veh)
         self._maybe_trajectory()
+        now = time.monotonic()
+        if now >= self._trim_next_wall:
+            self._trim_next_wall = now + FREE_HEAP_TRIM_INTERVAL_S
+            release_free_heap()
 
     def close(self) -> None:
         """Stop the flusher, send what is left, flush the recording."""
@@ -465,3 +477,21 @@ class LiveDashboard:
                 ts = pts[-1][0]
                 ch.log_trajectory(self.rec, np.array([p for _, p in pts]), entity=entity,
                                   t=ch.Times(np.array([ts])))
+
+
+_MALLOC_TRIM: Any = None
+
+
+def release_free_heap() -> bool:
+    """glibc's ``malloc_trim(0)``: return free heap pages to the OS (RSS then counts what
+    is in use, not what fragmentation left free). False where there is no glibc."""
+    global _MALLOC_TRIM
+    if _MALLOC_TRIM is None:
+        try:
+            _MALLOC_TRIM = ctypes.CDLL(None).malloc_trim   # the C library in this process
+        except (OSError, AttributeError):
+            _MALLOC_TRIM = False
+    if not _MALLOC_TRIM:
+        return False
+    _MALLOC_TRIM(0)
+    return True

@@ -41,6 +41,22 @@ def test_sim_records_tlog_and_rrd_with_the_truth_ghost(tmp_path, monkeypatch):
     assert tlog.stat().st_size > 50_000
 
 
+def test_sim_main_job_stderr_has_no_rerun_warnings(tmp_path):
+    """The live .rrd has no footer (viewer.py); Rerun's warning about it is silenced, so
+    a user sees only vtvl's own lines (a real process: Rerun logs to the fd, not Python)."""
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("DISPLAY", "WAYLAND_DISPLAY", "RUST_LOG")}
+    rrd = tmp_path / "m.rrd"
+    out = subprocess.run(
+        [sys.executable, "-c", "from groundstation.commands.main import app; app()", "sim",
+         "--scenario", "hover", "--duration", "2", "--speed", "4", "--tlog",
+         str(tmp_path / "m.tlog"), "--save", str(rrd)],
+        capture_output=True, text=True, env=env, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "WARN" not in out.stderr and "write_footer" not in out.stderr, out.stderr
+    assert read_rrd(rrd)[0], "the footer-less live .rrd reads back"
+
+
 def test_sim_bad_save_path_is_one_line():
     out = CliRunner().invoke(app, ["sim", "--save", "x.txt"])
     assert out.exit_code == 2 and "needs a .rrd" in out.stderr
