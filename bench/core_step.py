@@ -25,7 +25,8 @@ FW = REPO / "firmware" / "teensy"
 
 
 def _tools():
-    spec = importlib.util.spec_from_file_location("gnc_crosscheck", FW / "tools" / "gnc_crosscheck.py")
+    spec = importlib.util.spec_from_file_location(
+        "gnc_crosscheck", FW / "tools" / "gnc_crosscheck.py")
     mod = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = mod
     spec.loader.exec_module(mod)

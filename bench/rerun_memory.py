@@ -32,7 +32,6 @@ Usage: ``.venv/bin/python bench/rerun_memory.py [--chunks 150000] [--only column
 from __future__ import annotations
 
 import argparse
-import ctypes
 import json
 import os
 import subprocess
@@ -42,26 +41,11 @@ import time
 import tracemalloc
 from pathlib import Path
 
+from groundstation.dashboard.memory import release_free_heap, rss_mb
+
 CONFIGS = ("columns", "columns-no-footer", "columns-flush", "columns-low-latency",
            "columns-filesink", "columns-rotate", "log", "log-no-footer", "static", "memory")
 WARMUP_FRACTION = 0.1
-
-
-def rss_mb() -> float:
-    """This process's resident set size [MB] (Linux /proc)."""
-    for line in Path("/proc/self/status").read_text().splitlines():
-        if line.startswith("VmRSS:"):
-            return int(line.split()[1]) / 1024.0
-    return float("nan")
-
-
-def malloc_trim() -> bool:
-    """glibc ``malloc_trim(0)``: give free heap pages back to the OS. False elsewhere."""
-    try:
-        ctypes.CDLL("libc.so.6").malloc_trim(0)
-    except (OSError, AttributeError):
-        return False
-    return True
 
 
 def _new_recording(config: str, path: Path):
@@ -135,7 +119,7 @@ def run_one(config: str, chunks: int, entities: int, out_dir: Path, idle_s: floa
     wall = time.perf_counter() - t0
     rss_end = rss_mb()
     py_end = tracemalloc.get_traced_memory()[0] / 1e6
-    trimmed = malloc_trim()
+    trimmed = release_free_heap()
     rss_trim = rss_mb()
     time.sleep(idle_s)
     rss_idle = rss_mb()

@@ -26,6 +26,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+from groundstation.dashboard.memory import rss_mb
 from groundstation.dashboard.sim_view import SimSessionView
 from groundstation.link.faults import parse_link_faults
 from groundstation.link.tlog import index_tlog
@@ -36,13 +37,6 @@ from groundstation.vehicle import DEFAULT_VEHICLE
 
 COMMAND_PERIOD_S = 10.0
 MSG_ID_VTVL_STATE = 42500
-
-
-def rss_mb() -> float:
-    for line in Path("/proc/self/status").read_text().splitlines():
-        if line.startswith("VmRSS:"):
-            return int(line.split()[1]) / 1024.0
-    return float("nan")
 
 
 def trace_mb(vehicle) -> float:

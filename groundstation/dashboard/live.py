@@ -20,7 +20,6 @@ VTVL_* messages arrive, so a vtvl vehicle is not drawn twice.
 
 from __future__ import annotations
 
-import ctypes
 import math
 import threading
 import time
@@ -35,6 +34,7 @@ from groundstation.dashboard import blueprint as bp
 from groundstation.dashboard import channels as ch
 from groundstation.dashboard import geometry as geo
 from groundstation.dashboard import paths as P
+from groundstation.dashboard.memory import release_free_heap
 from groundstation.link import codec
 from groundstation.vehicle import DEFAULT_VEHICLE, VehicleDescription
 
@@ -478,20 +478,3 @@ class LiveDashboard:
                 ch.log_trajectory(self.rec, np.array([p for _, p in pts]), entity=entity,
                                   t=ch.Times(np.array([ts])))
 
-
-_MALLOC_TRIM: Any = None
-
-
-def release_free_heap() -> bool:
-    """glibc's ``malloc_trim(0)``: return free heap pages to the OS (RSS then counts what
-    is in use, not what fragmentation left free). False where there is no glibc."""
-    global _MALLOC_TRIM
-    if _MALLOC_TRIM is None:
-        try:
-            _MALLOC_TRIM = ctypes.CDLL(None).malloc_trim   # the C library in this process
-        except (OSError, AttributeError):
-            _MALLOC_TRIM = False
-    if not _MALLOC_TRIM:
-        return False
-    _MALLOC_TRIM(0)
-    return True

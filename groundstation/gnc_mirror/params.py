@@ -279,9 +279,10 @@ more frequent in the campaign, for the same reason (README "Flight performance")
 Thrust-loss failsafe (FS_THR_*): the condition never held for a single slow-loop step
 in any built-in scenario but fault-thrust (seeds 0-4 of each; 100 seeds each of
 takeoff-hover-land-gust and gust with the campaign's vehicle spreads), so FS_THR_TIME
-0.2 s costs no false alarms and trips ~0.25 s after the altitude loop saturates; FS_THR_SINK 0.3 m/s is above LAND's 0.25 m/s; FS_THR_TILT
-25 deg keeps a tumbling vehicle (fault-servo: saturated and sinking at 36 deg of tilt)
-the tilt failsafe's case; FS_THR_MAX 1.0 is the last 5 % of thrust THR_MAX keeps back.
+0.2 s costs no false alarms and trips ~0.25 s after the altitude loop saturates;
+FS_THR_SINK 0.3 m/s is above LAND's 0.25 m/s; FS_THR_TILT 25 deg keeps a tumbling
+vehicle (fault-servo: saturated and sinking at 36 deg of tilt) the tilt failsafe's case;
+FS_THR_MAX 1.0 is the last 5 % of thrust THR_MAX keeps back.
 """
 
 

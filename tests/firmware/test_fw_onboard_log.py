@@ -16,7 +16,6 @@ from __future__ import annotations
 import json
 import time
 from collections import Counter
-from pathlib import Path
 
 import pytest
 from typer.testing import CliRunner
@@ -90,9 +89,9 @@ def test_log_written_by_the_firmware(flown):
     assert reader.warnings == []
     assert arm_at is not None and ack_at is not None and ack_at > arm_at
     # vehicle time, monotonic microseconds
-    assert all(a <= b for a, b in zip(stamps, stamps[1:]))
+    assert all(a <= b for a, b in zip(stamps, stamps[1:], strict=False))
     # HIGHRES_IMU at the fast-loop rate: every step of the armed flight, none missing
-    steps = [b - a for a, b in zip(imu_t, imu_t[1:])]
+    steps = [b - a for a, b in zip(imu_t, imu_t[1:], strict=False)]
     assert len(imu_t) > 1000 and set(steps) == {FAST_LOOP_US}
     for name in ("VTVL_STATE", "VTVL_ACTUATORS", "VTVL_SETPOINT"):
         assert abs(counts[name] - len(imu_t)) <= 2, (name, counts[name])

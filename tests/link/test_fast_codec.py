@@ -36,8 +36,8 @@ def random_message(cls: type, rng: random.Random, zero_tail: bool = False):
     args = []
     n = len(cls.fieldnames)
     # array_lengths follows the wire order (ordered_fieldnames), fieldtypes the declared
-    lengths = dict(zip(cls.ordered_fieldnames, cls.array_lengths))
-    for i, (name, ftype) in enumerate(zip(cls.fieldnames, cls.fieldtypes)):
+    lengths = dict(zip(cls.ordered_fieldnames, cls.array_lengths, strict=True))
+    for i, (name, ftype) in enumerate(zip(cls.fieldnames, cls.fieldtypes, strict=True)):
         length = lengths[name]
         zero = zero_tail and i >= n // 2
         if length and ftype != "char":
