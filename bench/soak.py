@@ -1,7 +1,8 @@
 """Soak: a long simulated flight at full speed through a lossy, noisy link (issue 8).
 
-The SIL vehicle hovers for ``--sim-s`` simulated seconds (one hour by default) as fast as
-it runs, its ground link going through the fault proxy with 1 % loss and a 1e-4 bit-error
+The SIL vehicle flies ``--sim-s`` simulated seconds (one hour by default) as fast as it
+runs, as a lab day of back-to-back sorties (:func:`sorties`: every minute, on the pad,
+calibrate, arm, climb to 1 m, hover, land, disarm), its ground link going through the fault proxy with 1 % loss and a 1e-4 bit-error
 rate, the ground station recording the tlog and logging the dashboard to an ``.rrd``
 file, and sending a command every 10 simulated seconds. Reported:
 
@@ -12,6 +13,10 @@ file, and sending a command every 10 simulated seconds. Reported:
   trace for the metrics (22 doubles every 10 ms: ~16 MB per 15 min, the vehicle's, not
   the ground station's): its growth is reported and taken out of the ground station's
   figure;
+* the sorties flown and landed, and every warning or failsafe the vehicle reported (an
+  hour-long *hover* is not flyable: with no magnetometer, by the paper's design, the
+  heading random-walks with the gyro bias, ~50 deg after 20 min, and position hold
+  fails past 90 deg; README "Limits of the hardware");
 * the worst latency from the vehicle packing a VTVL_STATE to the ground station
   decoding it (wall time, in this one process), and the real-time factor.
 
@@ -32,10 +37,14 @@ from groundstation.link.faults import parse_link_faults
 from groundstation.link.tlog import index_tlog
 from groundstation.sil.runner import RunOptions, run
 from groundstation.sim import scenarios
+from groundstation.sim.scenarios import Event
 from groundstation.sim.metrics import TRACE_COLUMNS
 from groundstation.vehicle import DEFAULT_VEHICLE
 
 COMMAND_PERIOD_S = 10.0
+RSS_SAMPLE_PERIOD_S = 300.0
+SORTIE_PERIOD_S = 60.0
+SORTIE_LAND_S = 40.0  # into each sortie: land (touchdown and disarm ~8 s later)
 MSG_ID_VTVL_STATE = 42500
 
 
@@ -44,16 +53,31 @@ def trace_mb(vehicle) -> float:
     return len(vehicle.trace) * sum(TRACE_COLUMNS.values()) * 8 / 1e6
 
 
+def sorties(sim_s: float) -> scenarios.Scenario:
+    """``takeoff-hover-land`` again every :data:`SORTIE_PERIOD_S` for ``sim_s``, each
+    sortie after a rest calibration, as a user flies a session on the pad."""
+    events = []
+    for k in range(int(sim_s // SORTIE_PERIOD_S)):
+        t0 = k * SORTIE_PERIOD_S
+        events += [Event(t0 + 0.1, "calibrate"), Event(t0 + 1.5, "arm"),
+                   Event(t0 + 2.0, "mode", mode="pos_hold"),
+                   Event(t0 + 2.0, "setpoint", setpoint={"alt_m": 1.0}),
+                   Event(t0 + SORTIE_LAND_S, "mode", mode="land")]
+    return replace(scenarios.get("takeoff-hover-land"), name="soak-sorties",
+                   duration_s=sim_s, events=tuple(events))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--sim-s", type=float, default=3600.0)
     ap.add_argument("--faults", default="loss=0.01,ber=1e-4,seed=1")
     a = ap.parse_args()
 
-    sc = replace(scenarios.get("hover"), duration_s=a.sim_s)
+    sc = sorties(a.sim_s)
     state = {"gcs": None, "sent": 0, "acked": 0, "next_cmd_s": 5.0, "rss_warm": None,
              "trace_warm": 0.0,
-             "worst_ms": 0.0, "sent_wall": {}, "received": 0, "vehicle": None}
+             "worst_ms": 0.0, "sent_wall": {}, "received": 0, "vehicle": None,
+             "events": [], "rss_series": [], "next_rss_s": 60.0, "landed": 0}
 
     with tempfile.TemporaryDirectory() as tmp:
         tlog, rrd = Path(tmp) / "soak.tlog", Path(tmp) / "soak.rrd"
@@ -83,6 +107,11 @@ def main() -> None:
                         state["worst_ms"] = max(state["worst_ms"], (now - t0) * 1e3)
                 elif m.get_type() == "COMMAND_ACK" and m.result == 0:
                     state["acked"] += 1
+                elif m.get_type() == "STATUSTEXT":
+                    if m.severity <= 4:  # warning or worse
+                        state["events"].append(f"{vehicle.t_s:.0f} s {m.text}")
+                    elif m.text.startswith("landed"):
+                        state["landed"] += 1
             if len(state["sent_wall"]) > 1000:  # stamps of lost messages
                 for k in sorted(state["sent_wall"])[:-500]:
                     del state["sent_wall"][k]
@@ -95,9 +124,11 @@ def main() -> None:
                                                      1e6 / hz, 0, 0, 0, 0, 0))
                 state["sent"] += 1
                 state["next_cmd_s"] = t + COMMAND_PERIOD_S
-            if state["rss_warm"] is None and t >= 60.0:
-                state["rss_warm"] = rss_mb()
-                state["trace_warm"] = trace_mb(vehicle)
+            if t >= state["next_rss_s"]:  # the ground station's share every 5 simulated min
+                if state["rss_warm"] is None:
+                    state["rss_warm"], state["trace_warm"] = rss_mb(), trace_mb(vehicle)
+                state["rss_series"].append(round(rss_mb() - trace_mb(vehicle)))
+                state["next_rss_s"] = t + RSS_SAMPLE_PERIOD_S
 
         wall0 = time.perf_counter()
         # one 2200 mAh pack lasts ~3 min of hover: the soak's simulated pack is 40x larger
@@ -109,6 +140,7 @@ def main() -> None:
         rss_end = rss_mb()
         trace_growth = trace_mb(res.vehicle) - state["trace_warm"]
         view.close()
+        airborne_s = a.sim_s * (1.0 - float(res.vehicle.trace.arrays()["on_ground"].mean()))
         stats = res.gcs_stats
         records = len(index_tlog(tlog, warn=False).time_us)
         frames = stats["rx_messages"] + stats["tx_messages"]
@@ -128,9 +160,12 @@ def main() -> None:
     print(f"  process RSS after warm-up {warm:.0f} MB, at the end {rss_end:.0f} MB "
           f"({growth:+.1f} %), of which the simulator's flight trace +{trace_growth:.0f} MB; "
           f"ground station {gs_growth:+.1f} % (target < +10 %)  dashboard .rrd {rrd_mb:.0f} MB")
+    print(f"  ground-station RSS every {RSS_SAMPLE_PERIOD_S / 60:.0f} simulated min "
+          f"(process minus the flight trace) [MB]: {state['rss_series']}")
     print(f"  worst VTVL_STATE latency (pack -> decode, wall) {state['worst_ms']:.1f} ms")
-    print(f"  flight: crashed={res.metrics['crashed']} "
-          f"attitude RMS {res.metrics['attitude_error_rms_deg']:.2f} deg")
+    print(f"  flight: crashed={res.metrics['crashed']}, airborne {airborne_s:.0f} of {a.sim_s:.0f} s, sorties {len(sc.events) // 5} "
+          f"landed {state['landed']}; warnings and failsafes: "
+          f"{'; '.join(state['events']) or 'none'}")
 
 
 if __name__ == "__main__":

@@ -81,7 +81,7 @@ def stream_command(
     from groundstation.link.errors import LinkError, LinkUnreachable, LinkUrlError
 
     try:
-        conn = Connection(url, heartbeat_hz=5.0)
+        conn = Connection(url)
     except LinkUrlError as exc:
         fail(f"bad URL: {exc}", EXIT_USAGE)
     except LinkUnreachable as exc:

@@ -21,10 +21,6 @@ from groundstation.commands.errors import EXIT_REFUSED, EXIT_TIMEOUT, EXIT_USAGE
 #: where ``vtvl vehicle sil --listen`` answers by default
 DEFAULT_CONNECT = "udpout:127.0.0.1:14560"
 CONNECT_ENV = "VTVL_CONNECT"
-#: Our GCS heartbeat rate [Hz, wall]. The vehicle's link-loss failsafe counts its own
-#: clock (FS_LINK_TIMEOUT, 2 s by default): a SIL vehicle running at 3x real time sees
-#: a 1 Hz heartbeat as one every 3 s and would fail safe in the middle of a step test.
-GCS_HEARTBEAT_HZ = 5.0
 #: how long to wait for the first message from the vehicle [s, wall]
 ANSWER_WAIT_S = 3.0
 VEHICLE_SYSID = 1
@@ -51,7 +47,7 @@ def timeout_option(default: float = 1.0) -> Any:
 
 @contextmanager
 def vehicle_connection(url: str, *, wait_s: float | None = None,
-                       heartbeat_hz: float = GCS_HEARTBEAT_HZ) -> Iterator[Any]:
+                       heartbeat_hz: float | None = None) -> Iterator[Any]:
     """Open ``url`` as a ground station and wait until the vehicle answers.
 
     Exits with a one-line error: 2 for a malformed URL or a transport that cannot be

@@ -129,7 +129,8 @@ PARAM_DEFS: tuple[ParamDef, ...] = (
        "Main thrust battery compensation: 1 scales by (BAT_V_NOM / V)^2, 0 off", "int"),
     # --- failsafes (VTVL_FAILSAFE) ------------------------------------------------------
     _p(70, "FS_IMU_TIMEOUT", 0.2, 0.01, 1.0, "s", "IMU stale after this: kill (defect 3)"),
-    _p(71, "FS_LINK_TIMEOUT", 2.0, 0.2, 60.0, "s", "No GCS heartbeat for this: link lost"),
+    _p(71, "FS_LINK_TIMEOUT", 2.0, 0.2, 60.0, "s", "No GCS heartbeat for this: link lost "
+       "(vtvl sends 5 Hz; raise it for a 1 Hz GCS on a lossy radio)"),
     _p(72, "FS_LINK_ACT", 0, 0, 1, "", "Link-loss action: 0 land, 1 kill", "int"),
     _p(73, "FS_TILT_MAX", 60.0 * _DEG, 10.0 * _DEG, 180.0 * _DEG, "rad",
        "Tilt beyond this for FS_TILT_TIME: kill"),

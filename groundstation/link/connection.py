@@ -36,6 +36,13 @@ POLL_SLICE_S = 0.02  # wall-time slice of one poll inside wait_for
 #: largest write of :meth:`Connection.batched` (under a 1500-byte Ethernet MTU with headers)
 BATCH_MAX_BYTES = 1400
 TIMESYNC_PENDING = 16  # outstanding TIMESYNC requests remembered for RTT matching
+#: Our ground station's HEARTBEAT rate [Hz, session clock]. The vehicle lands after
+#: FS_LINK_TIMEOUT (2 s) without one, so at MAVLink's customary 1 Hz two lost in a row
+#: would end the flight: on a radio losing 2.7 % of heartbeats (1 % loss plus bit errors
+#: of 1e-4 on a 21-byte frame) that is every ~25 min (``bench/soak.py`` landed at 167 s).
+#: At 5 Hz it takes ten in a row.
+GCS_HEARTBEAT_HZ = 5.0
+VEHICLE_HEARTBEAT_HZ = 1.0  # a vehicle's HEARTBEAT rate [Hz], MAVLink's convention
 
 FrameHook = Callable[[str, bytes, int], None]
 Unsubscribe = Callable[[], None]
@@ -76,7 +83,8 @@ class Connection:
     clock:
         Session clock; default wall time (a replay runs on the log's record stamps).
     heartbeat_hz:
-        Rate of our HEARTBEAT [Hz] (and of TIMESYNC requests as a GCS).
+        Rate of our HEARTBEAT [Hz] (and of TIMESYNC requests as a GCS); default
+        :data:`GCS_HEARTBEAT_HZ` as a GCS, 1 Hz as a vehicle.
     gcs_heartbeat:
         Send HEARTBEAT as a GCS (MAV_TYPE_GCS, MAV_AUTOPILOT_INVALID) and TIMESYNC
         requests for the round-trip time. A vehicle passes False and installs its own
@@ -103,7 +111,7 @@ class Connection:
         system_id: int = 255,
         component_id: int = 190,
         clock: Clock | None = None,
-        heartbeat_hz: float = 1.0,
+        heartbeat_hz: float | None = None,
         gcs_heartbeat: bool = True,
         link_timeout_s: float = 2.0,
         signing: SigningConfig | bytes | None = None,
@@ -125,6 +133,8 @@ class Connection:
             else:
                 clock = WallClock()
         self.clock: Clock = clock
+        if heartbeat_hz is None:
+            heartbeat_hz = GCS_HEARTBEAT_HZ if gcs_heartbeat else VEHICLE_HEARTBEAT_HZ
         self.heartbeat_hz = heartbeat_hz
         self.gcs_heartbeat = gcs_heartbeat
         self.answer_timesync = answer_timesync
