@@ -2,9 +2,9 @@
 
 The SIL vehicle flies ``--sim-s`` simulated seconds (one hour by default) as fast as it
 runs, as a lab day of back-to-back sorties (:func:`sorties`: every minute, on the pad,
-calibrate, arm, climb to 1 m, hover, land, disarm), its ground link going through the fault proxy with 1 % loss and a 1e-4 bit-error
-rate, the ground station recording the tlog and logging the dashboard to an ``.rrd``
-file, and sending a command every 10 simulated seconds. Reported:
+calibrate, arm, climb to 1 m, hover, land, disarm), its ground link going through the
+fault proxy with 1 % loss and a 1e-4 bit-error rate, the ground station recording the
+tlog and logging the dashboard to an ``.rrd`` file, and sending a command every 10 simulated seconds. Reported:
 
 * messages received, commands sent and acknowledged;
 * tlog records written against frames received + sent (nothing lost);
@@ -37,8 +37,8 @@ from groundstation.link.faults import parse_link_faults
 from groundstation.link.tlog import index_tlog
 from groundstation.sil.runner import RunOptions, run
 from groundstation.sim import scenarios
-from groundstation.sim.scenarios import Event
 from groundstation.sim.metrics import TRACE_COLUMNS
+from groundstation.sim.scenarios import Event
 from groundstation.vehicle import DEFAULT_VEHICLE
 
 COMMAND_PERIOD_S = 10.0
@@ -163,8 +163,8 @@ def main() -> None:
     print(f"  ground-station RSS every {RSS_SAMPLE_PERIOD_S / 60:.0f} simulated min "
           f"(process minus the flight trace) [MB]: {state['rss_series']}")
     print(f"  worst VTVL_STATE latency (pack -> decode, wall) {state['worst_ms']:.1f} ms")
-    print(f"  flight: crashed={res.metrics['crashed']}, airborne {airborne_s:.0f} of {a.sim_s:.0f} s, sorties {len(sc.events) // 5} "
-          f"landed {state['landed']}; warnings and failsafes: "
+    print(f"  flight: crashed={res.metrics['crashed']}, airborne {airborne_s:.0f} of "
+          f"{a.sim_s:.0f} s, sorties {len(sc.events) // 5} landed {state['landed']}; warnings and failsafes: "
           f"{'; '.join(state['events']) or 'none'}")
 
 
