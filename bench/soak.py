@@ -4,7 +4,8 @@ The SIL vehicle flies ``--sim-s`` simulated seconds (one hour by default) as fas
 runs, as a lab day of back-to-back sorties (:func:`sorties`: every minute, on the pad,
 calibrate, arm, climb to 1 m, hover, land, disarm), its ground link going through the
 fault proxy with 1 % loss and a 1e-4 bit-error rate, the ground station recording the
-tlog and logging the dashboard to an ``.rrd`` file, and sending a command every 10 simulated seconds. Reported:
+tlog and logging the dashboard to an ``.rrd`` file, and sending a command every 10
+simulated seconds. Reported:
 
 * messages received, commands sent and acknowledged;
 * tlog records written against frames received + sent (nothing lost);
@@ -164,7 +165,8 @@ def main() -> None:
           f"(process minus the flight trace) [MB]: {state['rss_series']}")
     print(f"  worst VTVL_STATE latency (pack -> decode, wall) {state['worst_ms']:.1f} ms")
     print(f"  flight: crashed={res.metrics['crashed']}, airborne {airborne_s:.0f} of "
-          f"{a.sim_s:.0f} s, sorties {len(sc.events) // 5} landed {state['landed']}; warnings and failsafes: "
+          f"{a.sim_s:.0f} s, sorties {len(sc.events) // 5} landed {state['landed']}; "
+          f"warnings and failsafes: "
           f"{'; '.join(state['events']) or 'none'}")
 
 
