@@ -73,7 +73,13 @@ class SimSessionView:
         self.live.log_event(text, level)
 
     def close(self) -> None:
+        """End the session: flush the dashboard; a served web viewer stops with it (it
+        would outlive ``vtvl`` as an orphan server otherwise; the ``.rrd`` keeps the
+        flight, and ``vtvl replay --web`` serves it again). A native viewer window stays
+        open, the user's to close."""
         if self._detach:
             self.end_flight()
         self.live.close()
         self.dash.close()
+        if self.dash.viewer is not None and self.dash.viewer.web_port:
+            self.dash.stop_viewer()

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import os
 import re
+import socket
 import subprocess
 import sys
 import time
@@ -41,7 +42,7 @@ def test_sim_records_tlog_and_rrd_with_the_truth_ghost(tmp_path, monkeypatch):
     assert tlog.stat().st_size > 50_000
 
 
-def test_sim_main_job_stderr_has_no_rerun_warnings(tmp_path):
+def test_sim_main_job_prints_no_rerun_warnings_and_stops_its_server(tmp_path):
     """The live .rrd has no footer (viewer.py); Rerun's warning about it is silenced, so
     a user sees only vtvl's own lines (a real process: Rerun logs to the fd, not Python)."""
     env = {k: v for k, v in os.environ.items()
@@ -55,6 +56,11 @@ def test_sim_main_job_stderr_has_no_rerun_warnings(tmp_path):
     assert out.returncode == 0, out.stderr
     assert "WARN" not in out.stderr and "write_footer" not in out.stderr, out.stderr
     assert read_rrd(rrd)[0], "the footer-less live .rrd reads back"
+    # no display: a web viewer was served during the flight, and stopped with vtvl
+    url = re.search(r"dashboard: (http://127\.0\.0\.1:(\d+)/\S*)", out.stderr)
+    assert url, out.stderr
+    with socket.socket() as s:
+        assert s.connect_ex(("127.0.0.1", int(url.group(2)))) != 0, "web viewer left running"
 
 
 def test_sim_bad_save_path_is_one_line():
