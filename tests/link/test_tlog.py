@@ -115,6 +115,9 @@ def test_flushed_within_half_a_second_without_close(tmp_path):
 
 _CHILD = textwrap.dedent("""
     import os, signal, sys, time
+    # Python's own Ctrl-C handler, as in a terminal (a job started in the background
+    # inherits SIGINT ignored, and Python then installs none)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     from groundstation import dialect
     from groundstation.link import tlog
     mod = dialect.load()
