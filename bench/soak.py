@@ -9,11 +9,11 @@ simulated seconds. Reported:
 
 * messages received, commands sent and acknowledged;
 * tlog records written against frames received + sent (nothing lost);
-* ground-station memory (RSS) after warm-up and at the end (target: growth < 10 %). The
-  SIL vehicle flies in this process too, and its simulator keeps the whole flight's
-  trace for the metrics (22 doubles every 10 ms: ~16 MB per 15 min, the vehicle's, not
-  the ground station's): its growth is reported and taken out of the ground station's
-  figure;
+* ground-station memory (RSS) every 5 simulated minutes from the first minute on, its
+  growth first to last (target: < 10 %). The SIL vehicle flies in this process too, and
+  its simulator keeps the whole flight's trace for the metrics (22 doubles every 10 ms:
+  ~62 MB an hour, the vehicle's, not the ground station's): each sample takes it out.
+  The process's RSS after the run is printed too (it adds the metrics' numpy copies);
 * the sorties flown and landed, and every warning or failsafe the vehicle reported (an
   hour-long *hover* is not flyable: with no magnetometer, by the paper's design, the
   heading random-walks with the gyro bias, ~50 deg after 20 min, and position hold
@@ -45,6 +45,7 @@ from groundstation.vehicle import DEFAULT_VEHICLE
 COMMAND_PERIOD_S = 10.0
 RSS_SAMPLE_PERIOD_S = 300.0
 SORTIE_PERIOD_S = 60.0
+EVENTS_SHOWN = 6
 SORTIE_LAND_S = 40.0  # into each sortie: land (touchdown and disarm ~8 s later)
 MSG_ID_VTVL_STATE = 42500
 
@@ -109,7 +110,7 @@ def main() -> None:
                 elif m.get_type() == "COMMAND_ACK" and m.result == 0:
                     state["acked"] += 1
                 elif m.get_type() == "STATUSTEXT":
-                    if m.severity <= 4:  # warning or worse
+                    if m.severity <= 4 and m.chunk_seq == 0:  # warning or worse; 1st chunk
                         state["events"].append(f"{vehicle.t_s:.0f} s {m.text}")
                     elif m.text.startswith("landed"):
                         state["landed"] += 1
@@ -149,7 +150,9 @@ def main() -> None:
 
     warm = state["rss_warm"] or float("nan")
     growth = (rss_end - warm) / warm * 100.0
-    gs_growth = (rss_end - warm - trace_growth) / warm * 100.0
+    series = state["rss_series"] or [float("nan")]
+    gs_growth = (series[-1] - series[0]) / series[0] * 100.0
+    events = state["events"]
     print(f"soak: {a.sim_s:.0f} s simulated in {wall:.0f} s wall "
           f"({a.sim_s / wall:.1f}x real time), link faults {a.faults}")
     print(f"  messages received {stats['rx_messages']}  bad CRC {stats['bad_crc']}  "
@@ -158,16 +161,18 @@ def main() -> None:
     print(f"  tlog records {records} vs frames received+sent {frames} "
           f"({'nothing lost' if records >= frames else f'{frames - records} LOST'}; "
           f"the recorder adds link-outage marks)")
-    print(f"  process RSS after warm-up {warm:.0f} MB, at the end {rss_end:.0f} MB "
-          f"({growth:+.1f} %), of which the simulator's flight trace +{trace_growth:.0f} MB; "
-          f"ground station {gs_growth:+.1f} % (target < +10 %)  dashboard .rrd {rrd_mb:.0f} MB")
     print(f"  ground-station RSS every {RSS_SAMPLE_PERIOD_S / 60:.0f} simulated min "
-          f"(process minus the flight trace) [MB]: {state['rss_series']}")
+          f"(process minus the flight trace) [MB]: {series}: {gs_growth:+.1f} % "
+          f"(target < +10 %)")
+    print(f"  process RSS after warm-up {warm:.0f} MB, after the run {rss_end:.0f} MB "
+          f"({growth:+.1f} %: the simulator's flight trace +{trace_growth:.0f} MB, and the "
+          f"run's metrics, computed on numpy copies of it)  dashboard .rrd {rrd_mb:.0f} MB")
     print(f"  worst VTVL_STATE latency (pack -> decode, wall) {state['worst_ms']:.1f} ms")
     print(f"  flight: crashed={res.metrics['crashed']}, airborne {airborne_s:.0f} of "
           f"{a.sim_s:.0f} s, sorties {len(sc.events) // 5} landed {state['landed']}; "
           f"warnings and failsafes: "
-          f"{'; '.join(state['events']) or 'none'}")
+          f"{'; '.join(events[:EVENTS_SHOWN]) or 'none'}"
+          f"{f' (+{len(events) - EVENTS_SHOWN} more)' if len(events) > EVENTS_SHOWN else ''}")
 
 
 if __name__ == "__main__":
