@@ -22,7 +22,9 @@ and small, keep the footer (random access for tools like ``LazyStore``).
 
 from __future__ import annotations
 
+import ctypes
 import os
+import signal
 import socket
 import subprocess
 import sys
@@ -38,6 +40,7 @@ from groundstation.dashboard import paths as P
 LOCALHOST = "127.0.0.1"
 DEFAULT_GRPC_PORT = 9876
 DEFAULT_WEB_PORT = 9090
+PR_SET_PDEATHSIG = 1  # linux/prctl.h
 SERVER_MEMORY_LIMIT = "1GiB"
 
 
@@ -129,6 +132,18 @@ class ViewerProcess:
                 self.proc.wait(timeout_s)
 
 
+def _end_with_parent() -> None:
+    """In the web viewer's child, before exec: SIGTERM it when vtvl dies, however it dies
+    (a killed ``vtvl`` would otherwise leave the server running; Linux ``prctl``
+    PR_SET_PDEATHSIG; elsewhere :meth:`ViewerProcess.stop` is the only way out). A native
+    viewer's window is the user's, and outlives ``vtvl``."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+    except (OSError, AttributeError):
+        pass
+
+
 def start_viewer(*, web: bool, grpc_port: int | None = None, web_port: int | None = None,
                  host: str = LOCALHOST, timeout_s: float = 20.0) -> ViewerProcess:
     """Start ``rerun`` listening on ``host`` only: a web viewer (``web``) serving its page
@@ -149,7 +164,8 @@ def start_viewer(*, web: bool, grpc_port: int | None = None, web_port: int | Non
     env = dict(os.environ)
     env.setdefault("RERUN_ANALYTICS", "0")   # no phoning home from a ground station
     proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, env=env, start_new_session=True)
+                            stderr=subprocess.PIPE, env=env, start_new_session=True,
+                            preexec_fn=_end_with_parent if web else None)
     vp = ViewerProcess(proc, grpc_port, web_port if web else None, host)
     try:
         _wait_listening(host, grpc_port, proc, timeout_s)

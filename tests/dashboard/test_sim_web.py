@@ -95,3 +95,35 @@ def test_sim_web_viewer_renders_the_live_flight(tmp_path):
             proc.wait(15)
         except subprocess.TimeoutExpired:
             proc.kill()
+
+
+def test_web_viewer_ends_with_a_killed_vtvl(tmp_path):
+    """SIGKILL gives vtvl no chance to stop its web viewer: the child ends with it
+    (PR_SET_PDEATHSIG), so no server is left listening on 127.0.0.1."""
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    proc = subprocess.Popen(
+        [sys.executable, "-c", "from groundstation.commands.main import app; app()", "sim",
+         "--web", "--scenario", "hover", "--duration", "60", "--tlog",
+         str(tmp_path / "k.tlog")], stderr=subprocess.PIPE, text=True, env=env)
+    port = None
+    deadline = time.monotonic() + 60
+    try:
+        while port is None and time.monotonic() < deadline:
+            line = proc.stderr.readline()
+            if not line and proc.poll() is not None:
+                break
+            m = re.search(r"dashboard: http://127\.0\.0\.1:(\d+)/", line)
+            port = int(m.group(1)) if m else None
+        assert port, "no web viewer URL printed"
+        with socket.socket() as s:
+            assert s.connect_ex(("127.0.0.1", port)) == 0  # serving during the flight
+    finally:
+        proc.kill()
+        proc.wait(15)
+    deadline = time.monotonic() + 10
+    listening = True
+    while listening and time.monotonic() < deadline:
+        with socket.socket() as s:
+            listening = s.connect_ex(("127.0.0.1", port)) == 0
+        time.sleep(0.1)
+    assert not listening, "the web viewer outlived the killed vtvl"
