@@ -77,11 +77,11 @@ def stream_command(
         fail(f"--mirror-mode must be lossless or decimated, got {mirror_mode!r}")
     if mirror_mode is not None and no_mirror:
         fail("--mirror-mode needs the mirror (drop --no-mirror)")
-    from groundstation.link.connection import Connection
+    from groundstation.link.connection import GCS_HEARTBEAT_HZ, Connection
     from groundstation.link.errors import LinkError, LinkUnreachable, LinkUrlError
 
     try:
-        conn = Connection(url)
+        conn = Connection(url, heartbeat_hz=GCS_HEARTBEAT_HZ)
     except LinkUrlError as exc:
         fail(f"bad URL: {exc}", EXIT_USAGE)
     except LinkUnreachable as exc:

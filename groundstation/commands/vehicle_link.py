@@ -17,6 +17,7 @@ from typing import Any
 import typer
 
 from groundstation.commands.errors import EXIT_REFUSED, EXIT_TIMEOUT, EXIT_USAGE, fail
+from groundstation.link.connection import GCS_HEARTBEAT_HZ
 
 #: where ``vtvl vehicle sil --listen`` answers by default
 DEFAULT_CONNECT = "udpout:127.0.0.1:14560"
@@ -47,7 +48,7 @@ def timeout_option(default: float = 1.0) -> Any:
 
 @contextmanager
 def vehicle_connection(url: str, *, wait_s: float | None = None,
-                       heartbeat_hz: float | None = None) -> Iterator[Any]:
+                       heartbeat_hz: float = GCS_HEARTBEAT_HZ) -> Iterator[Any]:
     """Open ``url`` as a ground station and wait until the vehicle answers.
 
     Exits with a one-line error: 2 for a malformed URL or a transport that cannot be

@@ -42,7 +42,6 @@ TIMESYNC_PENDING = 16  # outstanding TIMESYNC requests remembered for RTT matchi
 #: of 1e-4 on a 21-byte frame) that is every ~25 min (``bench/soak.py`` landed at 167 s).
 #: At 5 Hz it takes ten in a row.
 GCS_HEARTBEAT_HZ = 5.0
-VEHICLE_HEARTBEAT_HZ = 1.0  # a vehicle's HEARTBEAT rate [Hz], MAVLink's convention
 
 FrameHook = Callable[[str, bytes, int], None]
 Unsubscribe = Callable[[], None]
@@ -83,8 +82,8 @@ class Connection:
     clock:
         Session clock; default wall time (a replay runs on the log's record stamps).
     heartbeat_hz:
-        Rate of our HEARTBEAT [Hz] (and of TIMESYNC requests as a GCS); default
-        :data:`GCS_HEARTBEAT_HZ` as a GCS, 1 Hz as a vehicle.
+        Rate of our HEARTBEAT [Hz] (and of TIMESYNC requests as a GCS); MAVLink's 1 Hz
+        by default. vtvl's own ground-station sessions pass :data:`GCS_HEARTBEAT_HZ`.
     gcs_heartbeat:
         Send HEARTBEAT as a GCS (MAV_TYPE_GCS, MAV_AUTOPILOT_INVALID) and TIMESYNC
         requests for the round-trip time. A vehicle passes False and installs its own
@@ -111,7 +110,7 @@ class Connection:
         system_id: int = 255,
         component_id: int = 190,
         clock: Clock | None = None,
-        heartbeat_hz: float | None = None,
+        heartbeat_hz: float = 1.0,
         gcs_heartbeat: bool = True,
         link_timeout_s: float = 2.0,
         signing: SigningConfig | bytes | None = None,
@@ -133,8 +132,6 @@ class Connection:
             else:
                 clock = WallClock()
         self.clock: Clock = clock
-        if heartbeat_hz is None:
-            heartbeat_hz = GCS_HEARTBEAT_HZ if gcs_heartbeat else VEHICLE_HEARTBEAT_HZ
         self.heartbeat_hz = heartbeat_hz
         self.gcs_heartbeat = gcs_heartbeat
         self.answer_timesync = answer_timesync

@@ -18,7 +18,7 @@ from typing import Any
 
 from groundstation.gnc_mirror.params import ParamTable
 from groundstation.link.clock import SimClock
-from groundstation.link.connection import Connection
+from groundstation.link.connection import GCS_HEARTBEAT_HZ, Connection
 from groundstation.link.faults import LinkFaultProxy, LinkFaultSpec
 from groundstation.link.recorder import GroundRecorder
 from groundstation.sim import metrics as sim_metrics
@@ -82,7 +82,7 @@ def run(scenario: Scenario, options: RunOptions | None = None,
             proxy = LinkFaultProxy.udp(("127.0.0.1", 0), ("127.0.0.1", port),
                                        opt.link_faults, clock)
             url = f"udpout:127.0.0.1:{proxy.listen_port}"
-        gcs = Connection(url, clock=clock)
+        gcs = Connection(url, clock=clock, heartbeat_hz=GCS_HEARTBEAT_HZ)
         if opt.on_gcs is not None:
             opt.on_gcs(gcs)
         if opt.tlog_path is not None:

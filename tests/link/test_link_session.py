@@ -9,7 +9,7 @@ import pytest
 from linkkit import mod, pump, sample_frames
 
 from groundstation.link.clock import SimClock, WallClock
-from groundstation.link.connection import GCS_HEARTBEAT_HZ, Connection
+from groundstation.link.connection import Connection
 from groundstation.link.errors import LinkClosed, LinkTimeout
 
 
@@ -46,9 +46,8 @@ def test_presence_on_a_sim_clock_at_20x_real_time():
         assert time.monotonic() - wall_t0 < 40.0 / 2  # the link really ran faster than real time
         assert gcs.presence.is_up(1, 1)
         assert [e.kind for e in gcs.events] == ["up"]  # never seen as lost
-        assert 35 <= gcs.presence[(1, 1)].heartbeats <= 42  # the vehicle's 1 Hz, sim time
-        gcs_hz = GCS_HEARTBEAT_HZ  # the ground station's rate, in simulated time too
-        assert 38 * gcs_hz <= veh.presence[(255, 190)].heartbeats <= 41 * gcs_hz
+        assert 35 <= gcs.presence[(1, 1)].heartbeats <= 42  # 1 Hz in simulated time
+        assert 35 <= veh.presence[(255, 190)].heartbeats <= 42
         assert gcs.stats.rtt_count > 30
 
         veh.set_heartbeat(None)
