@@ -16,8 +16,8 @@ simulated seconds. Reported:
   The process's RSS after the run is printed too (it adds the metrics' numpy copies);
 * the sorties flown and landed, and every warning or failsafe the vehicle reported (an
   hour-long *hover* is not flyable: with no magnetometer, by the paper's design, the
-  heading random-walks with the gyro bias, ~50 deg after 20 min, and position hold
-  fails past 90 deg; README "Limits of the hardware");
+  heading error grows ~6 deg per minute of flight, GNSS is gated out after 5-9 min and
+  position hold is lost; README "Limits of the hardware");
 * the worst latency from the vehicle packing a VTVL_STATE to the ground station
   decoding it (wall time, in this one process), and the real-time factor.
 
@@ -55,11 +55,15 @@ def trace_mb(vehicle) -> float:
     return len(vehicle.trace) * sum(TRACE_COLUMNS.values()) * 8 / 1e6
 
 
+def sortie_count(sim_s: float) -> int:
+    return int(sim_s // SORTIE_PERIOD_S)
+
+
 def sorties(sim_s: float) -> scenarios.Scenario:
     """``takeoff-hover-land`` again every :data:`SORTIE_PERIOD_S` for ``sim_s``, each
     sortie after a rest calibration, as a user flies a session on the pad."""
     events = []
-    for k in range(int(sim_s // SORTIE_PERIOD_S)):
+    for k in range(sortie_count(sim_s)):
         t0 = k * SORTIE_PERIOD_S
         events += [Event(t0 + 0.1, "calibrate"), Event(t0 + 1.5, "arm"),
                    Event(t0 + 2.0, "mode", mode="pos_hold"),
@@ -169,7 +173,7 @@ def main() -> None:
           f"run's metrics, computed on numpy copies of it)  dashboard .rrd {rrd_mb:.0f} MB")
     print(f"  worst VTVL_STATE latency (pack -> decode, wall) {state['worst_ms']:.1f} ms")
     print(f"  flight: crashed={res.metrics['crashed']}, airborne {airborne_s:.0f} of "
-          f"{a.sim_s:.0f} s, sorties {len(sc.events) // 5} landed {state['landed']}; "
+          f"{a.sim_s:.0f} s, sorties {sortie_count(a.sim_s)} landed {state['landed']}; "
           f"warnings and failsafes: "
           f"{'; '.join(events[:EVENTS_SHOWN]) or 'none'}"
           f"{f' (+{len(events) - EVENTS_SHOWN} more)' if len(events) > EVENTS_SHOWN else ''}")

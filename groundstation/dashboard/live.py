@@ -50,9 +50,9 @@ SCENE_MIN_INTERVAL_S = 1.0 / 30.0
 _SEVERITY_LEVEL = ["CRITICAL", "CRITICAL", "CRITICAL", "ERROR", "WARN", "INFO", "INFO", "DEBUG"]
 
 #: How often the flusher hands glibc's free heap back to the OS [s of wall time]: a long
-#: session's many small short-lived allocations leave free but resident pages
-#: (``bench/soak.py``: ~8 MB over 15 simulated minutes that ``malloc_trim`` releases);
-#: a trim takes about a millisecond.
+#: session's many small short-lived allocations leave free but resident pages, which RSS
+#: would count as growth. A trim costs ~0.2 ms on an 80 MB process here; its share of
+#: the soak's +7.2 % was not measured apart.
 FREE_HEAP_TRIM_INTERVAL_S = 30.0
 
 #: ``hook(kind, vehicle_times_s)`` after each batch of ``kind`` was handed to Rerun.
@@ -477,4 +477,3 @@ class LiveDashboard:
                 ts = pts[-1][0]
                 ch.log_trajectory(self.rec, np.array([p for _, p in pts]), entity=entity,
                                   t=ch.Times(np.array([ts])))
-

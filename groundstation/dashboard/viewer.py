@@ -135,8 +135,10 @@ class ViewerProcess:
 def _end_with_parent() -> None:
     """In the web viewer's child, before exec: SIGTERM it when vtvl dies, however it dies
     (a killed ``vtvl`` would otherwise leave the server running; Linux ``prctl``
-    PR_SET_PDEATHSIG; elsewhere :meth:`ViewerProcess.stop` is the only way out). A native
-    viewer's window is the user's, and outlives ``vtvl``."""
+    PR_SET_PDEATHSIG; elsewhere :meth:`ViewerProcess.stop` is the only way out). The
+    signal follows the *thread* that started the child, so start viewers from the main
+    thread (every vtvl command does). A native viewer's window is the user's, and
+    outlives ``vtvl``."""
     try:
         libc = ctypes.CDLL(None, use_errno=True)
         libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM)

@@ -252,9 +252,9 @@ def test_row9_full_cut_ground_station_shows_link_loss_within_2s(sitl_exe):
     sc = scenarios.get("fault-link").with_duration(8.0)
     res, conn, relay = _fly_with(sitl_exe, sc, seen, relay=RadioCut,
                                  relay_args={"cut_s": cut_s}, on_conn=on_conn)
-    # the first "down" after the cut; on a slow machine the session's start can also
-    # show one at 2.0 s (the SITL's second heartbeat late on the sim clock: a known,
-    # not yet explained, flake of the start-up, README "Known limits"), not this row
+    # the first "down" after the cut; the session's start can also show one at 2.0 s
+    # (the SITL's second heartbeat late on the sim clock; seen on 2026-12-20, also at
+    # the 2026-12-13 commit; not yet explained, README "Known limits"), not this row
     downs = [t for t, kind in events if kind == "down" and t > cut_s]
     assert downs, events
     assert downs[0] <= cut_s + 2.0 + 0.05, (downs, cut_s)
