@@ -5,14 +5,18 @@ Issue 4 target for (a): >= 50x real time on this 2-core machine with every physi
 sensor effect on. One run measures, in the same process:
 
 * baseline: one bare rigid-body RK4 step (``rigid_body.rk4_step``, full 13-state RK4 with
-  held force and torque), and the simulator's own integrator step alone
-  (``rigid_body.step``), us per 1 kHz step and the real-time factor each would allow;
+  held force and torque) run as pure Python (never the compiled build, so the baseline
+  is the same code however vtvl is installed), and the simulator's own integrator step
+  alone (``rigid_body.step``, as vtvl runs it), us per 1 kHz step and the real-time
+  factor each would allow;
 * sim: ``Simulator`` with all effects on (gusts up to 3 m/s), trimmed hover, us per step;
 * sim + GNC: the same with ``gnc_mirror.flight_software.FlightSoftware`` closing the loop
   at 500 Hz (the latest 1 kHz IMU sample every 2 ms, ToF/GNSS/power as they come): 3 s
   on the pad (AHRS convergence), arm, ALT_HOLD at 1.0 m, fly; RTF over the whole run.
 
-Each figure is the best of ``--repeats`` runs (the least disturbed by other processes).
+The first line says whether the hot loop ran compiled (``groundstation.native``: mypyc,
+built by ``scripts/install.sh``) or as pure Python. Each figure is the best of
+``--repeats`` runs (the least disturbed by other processes).
 Usage: ``python bench/sim_rtf.py [--flight-s S] [--repeats R]``.
 
 (b) the SIL vehicle streaming its full telemetry over UDP to a ground-station reader
@@ -28,9 +32,10 @@ import math
 import time
 from pathlib import Path
 
+from groundstation import native
 from groundstation.gnc_mirror.quat import tilt_rad
 from groundstation.sim.aero import WindConfig
-from groundstation.sim.rigid_body import RigidBodyState, rk4_step, step
+from groundstation.sim.rigid_body import RigidBodyState, step
 from groundstation.sim.simulator import InitialState, SimConfig, Simulator
 
 TARGET_B = 20.0
@@ -42,9 +47,9 @@ def _best(fn, repeats: int) -> float:
     return min(fn() for _ in range(repeats))
 
 
-def bare_step_us(fn, n: int = 20000) -> float:
+def bare_step_us(fn, state_cls=RigidBodyState, n: int = 20000) -> float:
     """us per call of a bare rigid-body step ``fn`` with held force and torque."""
-    s = RigidBodyState(pos_enu_m=(0.0, 0.0, 1.5), omega_body_rad_s=(0.1, 0.2, 0.3))
+    s = state_cls(pos_enu_m=(0.0, 0.0, 1.5), omega_body_rad_s=(0.1, 0.2, 0.3))
     f, tq, inertia = (0.1, 0.2, 0.05), (0.01, 0.02, 0.03), (0.012, 0.35, 0.35)
     t0 = time.perf_counter()
     for _ in range(n):
@@ -140,7 +145,9 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=5)
     a = ap.parse_args()
 
-    rk4 = _best(lambda: bare_step_us(rk4_step), a.repeats)
+    print(f"hot loop (simulator + GNC mirror): {native.status}")
+    pure = native.load_pure("groundstation.sim.rigid_body")
+    rk4 = _best(lambda: bare_step_us(pure.rk4_step, pure.RigidBodyState), a.repeats)
     ours = _best(lambda: bare_step_us(step), a.repeats)
     sim = _best(sim_only_us, a.repeats)
     runs = [sim_gnc_run(a.flight_s) for _ in range(a.repeats)]
@@ -152,12 +159,12 @@ def main() -> None:
     def r(us: float) -> float:
         return 1e6 / (us * 1e3)
 
-    print(f"baseline: bare rigid-body RK4 step {rk4:6.2f} us -> {r(rk4):7.0f}x real time")
-    print(f"          sim integrator step      {ours:6.2f} us -> {r(ours):7.0f}x "
+    print(f"baseline: bare RK4 step (pure Python) {rk4:6.2f} us -> {r(rk4):7.0f}x real time")
+    print(f"          sim integrator step          {ours:6.2f} us -> {r(ours):7.0f}x "
           f"({ours / rk4:.2f} x RK4)")
-    print(f"sim, all effects, hover+gusts     {sim:6.2f} us/step -> {r(sim):5.1f}x "
+    print(f"sim, all effects, hover+gusts         {sim:6.2f} us/step -> {r(sim):5.1f}x "
           f"({sim / rk4:.1f} x RK4)")
-    print(f"(a) sim + GNC (FlightSoftware)    {per_step:6.2f} us/step -> {rtf:5.1f}x real time "
+    print(f"(a) sim + GNC (FlightSoftware)        {per_step:6.2f} us/step -> {rtf:5.1f}x real time "
           f"(flight phase {rtf_flight:.1f}x; {per_step / rk4:.1f} x RK4; "
           f"FlightSoftware.step {best['fs_us_per_call']:.1f} us/call at 500 Hz)  "
           f"target >= {TARGET_A:g}x: {'met' if rtf >= TARGET_A else 'NOT met'}")

@@ -140,12 +140,12 @@ class AttitudeInfo:
     @property
     def angle(self) -> tuple[PidInfo, PidInfo, PidInfo]:
         """Angle-loop records per axis: setpoint = error along the axis, measurement 0."""
-        out = []
-        for err, kp, sp in zip(self.error_rad, self.kp_angle, self.rate_sp_rad_s,
-                               strict=True):
+        def record(err: float, kp: float, sp: float) -> PidInfo:
             p = kp * err
-            out.append(PidInfo(err, 0.0, err, p, 0.0, 0.0, 0.0, sp, sp != p))
-        return tuple(out)
+            return PidInfo(err, 0.0, err, p, 0.0, 0.0, 0.0, sp, sp != p)
+
+        e, k, s = self.error_rad, self.kp_angle, self.rate_sp_rad_s
+        return (record(e[0], k[0], s[0]), record(e[1], k[1], s[1]), record(e[2], k[2], s[2]))
 
 
 class AttitudeController:

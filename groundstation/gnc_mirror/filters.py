@@ -125,10 +125,12 @@ class Biquad:
     def __init__(self, cutoff_hz: float | None, dt_s: float) -> None:
         self.cutoff_hz = cutoff_hz
         self.dt_s = dt_s
-        self._pass = (cutoff_hz is None or cutoff_hz <= 0.0 or dt_s <= 0.0
-                      or cutoff_hz >= 0.5 / dt_s)
-        self._c = (1.0, 0.0, 0.0, 0.0, 0.0) if self._pass else \
-            butterworth2_coefficients(cutoff_hz, dt_s)
+        if cutoff_hz is None or cutoff_hz <= 0.0 or dt_s <= 0.0 or cutoff_hz >= 0.5 / dt_s:
+            self._pass = True
+            self._c = (1.0, 0.0, 0.0, 0.0, 0.0)
+        else:
+            self._pass = False
+            self._c = butterworth2_coefficients(cutoff_hz, dt_s)
         self._d1 = 0.0
         self._d2 = 0.0
         self.value = 0.0

@@ -30,6 +30,7 @@ import math
 from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Final
 
 from groundstation.vehicle import DEFAULT_VEHICLE, VehicleDescription
 
@@ -65,7 +66,14 @@ __all__ = ["FlightSoftware", "FlightState", "Setpoint", "StatusText", "Severity"
 class Severity:
     """MAV_SEVERITY values for status texts."""
 
-    EMERGENCY, ALERT, CRITICAL, ERROR, WARNING, NOTICE, INFO, DEBUG = range(8)
+    EMERGENCY: Final = 0
+    ALERT: Final = 1
+    CRITICAL: Final = 2
+    ERROR: Final = 3
+    WARNING: Final = 4
+    NOTICE: Final = 5
+    INFO: Final = 6
+    DEBUG: Final = 7
 
 
 @dataclass(slots=True)
@@ -532,7 +540,7 @@ class FlightSoftware:
         if flags != st.failsafe_flags:
             new = flags & ~st.failsafe_flags & ~Failsafe.THRUST_LOST
             if new:
-                names = ", ".join(f.name for f in Failsafe if f & new)
+                names = ", ".join(str(f.name) for f in Failsafe if f & new)
                 self._event(Severity.WARNING, f"failsafe: {names}")
             st.failsafe_flags = flags
         if st.last_imu_us is not None and now_us - st.last_imu_us <= self._imu_timeout_us:

@@ -274,7 +274,10 @@ def optimize_linkage(geom: LinkageGeometry = DEFAULT_GEOMETRY,
                    args=(geom,), method="Nelder-Mead",
                    options={"xatol": xatol, "fatol": fatol, "maxiter": 20000})
     coupler_mm, phi0_rad = float(res.x[0]), float(res.x[1])
-    branch, tc, du, dd = _branch_nearest(geom, coupler_mm, phi0_rad)
+    found = _branch_nearest(geom, coupler_mm, phi0_rad)
+    if found is None:
+        raise ValueError("linkage cannot close at its stroke extremes")
+    branch, tc, du, dd = found
     return LinkageDesign(
         coupler_mm=coupler_mm,
         crank_center_deg=math.degrees(_wrap_rad(phi0_rad)),

@@ -59,6 +59,11 @@ class Pid:
     __slots__ = ("kp", "ki", "kd", "i_max", "out_min", "out_max", "d_lpf_hz",
                  "integral", "d_filtered", "prev_measurement", "output", "initialised",
                  "_alpha_dt", "_alpha")
+    integral: float
+    d_filtered: float
+    prev_measurement: float
+    output: float
+    initialised: bool
 
     def __init__(self, kp: float = 0.0, ki: float = 0.0, kd: float = 0.0,
                  i_max: float = _INF, out_min: float = -_INF, out_max: float = _INF,

@@ -63,7 +63,7 @@ class FaultState:
 
     def __init__(self, faults: list[Fault] | tuple[Fault, ...] = ()) -> None:
         self.faults = tuple(faults)
-        edges = set()
+        edges: set[float] = set()
         for f in self.faults:
             edges.add(f.start_us)
             if not math.isinf(f.end_us):

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
+from typing import TYPE_CHECKING
 
 from groundstation.gnc_mirror.enums import SetpointMask
 from groundstation.gnc_mirror.quat import from_display_angles
@@ -25,6 +26,9 @@ from groundstation.vehicle import VehicleDescription
 
 from .metrics import FlightTrace
 from .scenarios import Event, Scenario
+
+if TYPE_CHECKING:
+    from .simulator import Simulator
 
 _ATTITUDE_KEYS = ("roll_deg", "pitch_deg", "yaw_deg")
 
@@ -104,7 +108,7 @@ class PlannedFlight:
     """Clock and plan views every simulated vehicle shares; it needs ``self.sim`` (a
     :class:`~groundstation.sim.simulator.Simulator`) and ``self.plan`` (a FlightPlan)."""
 
-    sim: object
+    sim: Simulator
     plan: FlightPlan
 
     @property

@@ -257,9 +257,11 @@ class Simulator:
         self.next_frame_us = 0
 
         ini = cfg.initial
-        self.body = RigidBodyState(tuple(ini.pos_enu_m), tuple(ini.vel_enu_m_s),
-                                   rigid_body.quat_exp_step(tuple(ini.q), 0.0, 0.0, 0.0),
-                                   tuple(ini.omega_body_rad_s))
+        p, v3, w, q = ini.pos_enu_m, ini.vel_enu_m_s, ini.omega_body_rad_s, ini.q
+        self.body = RigidBodyState((p[0], p[1], p[2]), (v3[0], v3[1], v3[2]),
+                                   rigid_body.quat_exp_step((q[0], q[1], q[2], q[3]),
+                                                            0.0, 0.0, 0.0),
+                                   (w[0], w[1], w[2]))
         #: held still on a test stand (airborne starts before release); see _step_once
         self.held = False
         pwm = self.trim_pwm() if ini.trim_hover else ActuatorPwm()

@@ -113,9 +113,16 @@ def thrust_loss_crosscheck(firmware_build, tmp_path_factory):
     sc = scenarios.get("fault-thrust").with_duration(10.0)
     veh = SilVehicle(sc, seed=3, params=g.float32_params())
     texts: list[str] = []
-    event = veh.fs._event
-    veh.fs._event = lambda sev, text: (texts.append(text), event(sev, text))[1]
     rec = g._Recorder(veh.fs)
+    veh.fs = rec.proxy
+    pop = rec.proxy.pop_events                # the status texts as the vehicle drains them
+
+    def pop_and_keep():
+        out = pop()
+        texts.extend(e.text for e in out)
+        return out
+
+    rec.proxy.pop_events = pop_and_keep
     veh.run_until(sc.release_s + sc.duration_s)
     stream = d / "thrust.bin"
     stream.write_bytes(b"".join(rec.chunks))

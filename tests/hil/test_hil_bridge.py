@@ -10,6 +10,7 @@ import threading
 import pytest
 
 from groundstation.gnc_mirror.types import ActuatorPwm
+from groundstation.hil import bridge as bridge_module
 from groundstation.hil.bridge import HilBridge, HilProtocolError, HilTimeout
 from groundstation.hil.flight import wait_for_vehicle
 from groundstation.hil.sitl import SitlError, SitlProcess
@@ -25,13 +26,20 @@ def _hover_sim(seed: int = 0) -> Simulator:
 
 def test_bridge_lockstep_against_sitl_over_udp(sitl_binary, monkeypatch):
     calls = []
-    real = ActuatorPwm.from_hil_controls.__func__
 
-    def spy(cls, controls):
-        calls.append(tuple(controls))
-        return real(cls, controls)
+    class Spy:
+        """ActuatorPwm as the bridge module sees it, counting channel-map conversions (a
+        compiled ActuatorPwm cannot be patched itself)."""
 
-    monkeypatch.setattr(ActuatorPwm, "from_hil_controls", classmethod(spy))
+        def __call__(self, *args, **kwargs):
+            return ActuatorPwm(*args, **kwargs)
+
+        @staticmethod
+        def from_hil_controls(controls):
+            calls.append(tuple(controls))
+            return ActuatorPwm.from_hil_controls(controls)
+
+    monkeypatch.setattr(bridge_module, "ActuatorPwm", Spy())
     with SitlProcess(sitl_binary) as proc:
         assert proc.port and proc.port > 0 and proc.pid is not None
         conn = Connection(proc.url)

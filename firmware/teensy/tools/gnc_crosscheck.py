@@ -95,15 +95,29 @@ def scenario(duration_s: float = 70.0):
                     gust_max_m_s=1.5, metrics=MetricSpec(kind="takeoff_land"))
 
 
+class _Proxy:
+    """A FlightSoftware seen through recording wrappers of its entry points; every other
+    attribute is the real one (a compiled FlightSoftware cannot be patched in place)."""
+
+    def __init__(self, fs, **entry_points) -> None:
+        self._fs = fs
+        self.__dict__.update(entry_points)
+
+    def __getattr__(self, name):
+        return getattr(self._fs, name)
+
+
 class _Recorder:
-    """Wraps a FlightSoftware instance's entry points; appends records in call order."""
+    """Wraps a FlightSoftware instance's entry points; appends records in call order.
+
+    ``proxy`` is what the vehicle must call instead of ``fs``.
+    """
 
     def __init__(self, fs) -> None:
         self.fs = fs
         self.chunks: list[bytes] = [MAGIC]
         self.rows: list[tuple] = []
         self._row_of = {d.name: i for i, d in enumerate(_param_defs())}
-        self._depth = 0  # only outermost commands: set_mode calls arm/disarm/kill itself
         self._wrap()
 
     def _wrap(self) -> None:
@@ -136,34 +150,28 @@ class _Recorder:
             out.append(b"H" + struct.pack("<q", now_us))
             return hb(now_us)
 
+        # only the vehicle's own calls reach these wrappers (set_mode's inner arm, disarm
+        # or kill run on the real object), so each command is recorded once
         def cmd(kind, payload, result_ok):
-            if self._depth == 0:
-                out.append(b"C" + struct.pack("<B", kind) + payload
-                           + struct.pack("<B", bool(result_ok)))
-
-        def nested(fn, *args):
-            self._depth += 1
-            try:
-                return fn(*args)
-            finally:
-                self._depth -= 1
+            out.append(b"C" + struct.pack("<B", kind) + payload
+                       + struct.pack("<B", bool(result_ok)))
 
         def w_arm():
-            r = nested(arm)
+            r = arm()
             cmd(K_ARM, b"", r[0])
             return r
 
         def w_disarm(force=False):
-            r = nested(disarm, force)
+            r = disarm(force)
             cmd(K_DISARM, struct.pack("<B", bool(force)), r[0])
             return r
 
         def w_kill(reason="kill commanded"):
-            nested(kill, reason)
+            kill(reason)
             cmd(K_KILL, b"", True)
 
         def w_mode(mode):
-            r = nested(set_mode, mode)
+            r = set_mode(mode)
             cmd(K_MODE, struct.pack("<i", int(mode)), r[0])
             return r
 
@@ -184,9 +192,10 @@ class _Recorder:
                 out.append(b"P" + struct.pack("<Hf", self._row_of[name], value))
             return r
 
-        fs.step, fs.on_gcs_heartbeat = w_step, w_hb
-        fs.arm, fs.disarm, fs.kill, fs.set_mode = w_arm, w_disarm, w_kill, w_mode
-        fs.set_setpoint, fs.calibrate, fs.set_param = w_setpoint, w_calibrate, w_set_param
+        self.proxy = _Proxy(fs, step=w_step, on_gcs_heartbeat=w_hb, arm=w_arm,
+                            disarm=w_disarm, kill=w_kill, set_mode=w_mode,
+                            set_setpoint=w_setpoint, calibrate=w_calibrate,
+                            set_param=w_set_param)
 
 
 def _param_defs():
@@ -222,6 +231,7 @@ def record(path: Path, seed: int = 7, duration_s: float = 70.0) -> Recording:
     sc = scenario(duration_s)
     veh = SilVehicle(sc, seed=seed, params=float32_params())
     rec = _Recorder(veh.fs)
+    veh.fs = rec.proxy
     t0 = time.perf_counter()
     veh.run_until(sc.release_s + sc.duration_s)
     wall = time.perf_counter() - t0
