@@ -1,8 +1,9 @@
-"""The simulator and GNC mirror compiled to C with mypyc, and the choice of which runs.
+"""The simulator, GNC mirror and link codec compiled with mypyc; the choice of which runs.
 
 The simulator's 1 kHz loop and the mirror's 500 Hz flight software are plain Python
-floats and tuples (issue 4); mypyc compiles the very same typed source to a C extension
-per module, about 3x faster, with the same IEEE-754 double arithmetic, so a flight is
+floats and tuples (issue 4), the link's framing and codec plain bytes; mypyc compiles
+the very same typed source to a C extension per module (the simulator and mirror about
+3x faster, the link about 1.3x) with the same IEEE-754 double arithmetic, so a flight is
 identical compiled or not (``tests/test_native.py`` flies both and compares). Nothing
 is written twice: the ``.py`` files stay the only source, and the pure-Python code runs
 whenever the compiled build is missing, out of date, or turned off.
@@ -35,9 +36,12 @@ BUILD_DIR = Path("build") / "mypyc"           # generated C and objects, under R
 #: turn the compiled build off for one process (comparisons, debugging with pdb)
 PURE_ENV = "VTVL_PURE_PYTHON"
 
-#: the hot loop: every module the simulator step and FlightSoftware.step run through.
+#: the hot loop: every module the simulator step and FlightSoftware.step run through,
+#: and the per-message link code both ends of a SIL or SITL session run.
 #: Not here: scenarios, their faults and metric specs (user input, pickled to campaign
-#: workers: a compiled frozen dataclass does not unpickle), plans, analysis (scipy).
+#: workers: a compiled frozen dataclass does not unpickle), plans, analysis (scipy), and
+#: ``link.codec``, whose dataclasses hand IntEnum members to users: compiled, a field
+#: annotated ``int`` stores a plain int and the member's ``.name`` is gone.
 MODULES: tuple[str, ...] = (
     "groundstation.sim.actuators", "groundstation.sim.aero", "groundstation.sim.battery",
     "groundstation.sim.ground", "groundstation.sim.rigid_body", "groundstation.sim.sensors",
@@ -51,6 +55,9 @@ MODULES: tuple[str, ...] = (
     "groundstation.gnc_mirror.navigation", "groundstation.gnc_mirror.params",
     "groundstation.gnc_mirror.pid", "groundstation.gnc_mirror.quat",
     "groundstation.gnc_mirror.types",
+    # the link's per-message path: framing, the lean codec, the telemetry schedule
+    "groundstation.link.fast_codec", "groundstation.link.framing",
+    "groundstation.sil.telemetry",
 )
 
 #: mypyc's shared library of the group, inside the package (the repository root is not
@@ -127,6 +134,10 @@ def build(jobs: int = 2) -> None:
 
     os.chdir(REPO_DIR)                        # mypyc names modules from relative paths
     shutil.rmtree(BUILD_DIR, ignore_errors=True)   # no objects of an older layout reused
+    MANIFEST.unlink(missing_ok=True)
+    for suffix in importlib.machinery.EXTENSION_SUFFIXES:   # nor a module since unlisted
+        for old in PACKAGE_DIR.rglob(f"*{suffix}"):
+            old.unlink()
     paths = [str(source_path(m).relative_to(REPO_DIR)) for m in MODULES]
     exts = mypycify(["--ignore-missing-imports", *paths], opt_level="3", multi_file=True,
                     target_dir=str(BUILD_DIR), separate=[(paths, GROUP)], verbose=False)

@@ -27,9 +27,10 @@ from types import ModuleType
 from typing import Any
 
 try:  # pymavlink itself uses fastcrc when present (a declared dependency here)
-    from fastcrc.crc16 import mcrf4xx as _mcrf4xx
+    from fastcrc.crc16 import mcrf4xx as _fast_crc
 except ImportError:  # pragma: no cover - exercised only without fastcrc
-    _mcrf4xx = None
+    _fast_crc = None  # type: ignore[assignment]
+_mcrf4xx: Any = _fast_crc
 
 STX_V2 = 0xFD
 HEADER_V2 = 10
@@ -76,7 +77,7 @@ def install_fast_pack(module: ModuleType) -> None:
     base._pack = pack_v2
 
 
-def _field_builder(msgtype: type) -> Callable[[tuple], list]:
+def _field_builder(msgtype: Any) -> Callable[[tuple], list]:
     """Unpacked wire tuple -> constructor arguments (declaration order, arrays as lists,
     strings unterminated): what ``MAVLink.decode`` computes, precomputed per type."""
     order_map, len_map = msgtype.orders, msgtype.lengths

@@ -54,7 +54,7 @@ class FrameParser:
         Counters to update (received per ID and per component, loss, damage).
     """
 
-    def __init__(self, mav: Any, mavlink_map: Mapping[int, type], stats: LinkStats) -> None:
+    def __init__(self, mav: Any, mavlink_map: Mapping[int, Any], stats: LinkStats) -> None:
         self._decode = FastDecoder(mav, _module_of(mav)).decode
         self._known = frozenset(mavlink_map)
         self._map = mavlink_map

@@ -38,9 +38,13 @@ FORCE_DISARM_MAGIC = 21196
 _MIRROR_OFF, _MIRROR_LOSSLESS, _MIRROR_DECIMATED = 0, 1, 2
 
 
+_F32 = struct.Struct("<f")
+_F32X6 = struct.Struct("<6f")
+
+
 def _f32(x: float) -> float:
     """Round to float32, the precision of the wire (so the mirror sees the same input)."""
-    return struct.unpack("<f", struct.pack("<f", x))[0]
+    return _F32.unpack(_F32.pack(x))[0]
 
 
 class VehicleProtocol:
@@ -417,9 +421,8 @@ def _setpoint_from_msg(msg: Any) -> Setpoint:
 
 def quantize_imu(s: ImuSample, now_us: int) -> ImuSample:
     """The sample as the wire carries it (float32, stamped with the step time)."""
-    g, a = s.gyro_rad_s, s.accel_m_s2
-    return ImuSample(now_us, (_f32(g[0]), _f32(g[1]), _f32(g[2])),
-                     (_f32(a[0]), _f32(a[1]), _f32(a[2])))
+    g0, g1, g2, a0, a1, a2 = _F32X6.unpack(_F32X6.pack(*s.gyro_rad_s, *s.accel_m_s2))
+    return ImuSample(now_us, (g0, g1, g2), (a0, a1, a2))
 
 
 def quantize_tof(s: TofSample, now_us: int) -> TofSample:
