@@ -40,8 +40,9 @@ PURE_ENV = "VTVL_PURE_PYTHON"
 #: and the per-message link code both ends of a SIL or SITL session run.
 #: Not here: scenarios, their faults and metric specs (user input, pickled to campaign
 #: workers: a compiled frozen dataclass does not unpickle), plans, analysis (scipy), and
-#: ``link.codec``, whose dataclasses hand IntEnum members to users: compiled, a field
-#: annotated ``int`` stores a plain int and the member's ``.name`` is gone.
+#: ``link.codec``, whose dataclasses hand IntEnum members to users: compiled, an
+#: ``int`` field (or ``FlightMode | int``, which mypy simplifies to ``int``) stores a
+#: plain int and the member's ``.name`` is gone.
 MODULES: tuple[str, ...] = (
     "groundstation.sim.actuators", "groundstation.sim.aero", "groundstation.sim.battery",
     "groundstation.sim.ground", "groundstation.sim.rigid_body", "groundstation.sim.sensors",
