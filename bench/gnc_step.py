@@ -5,6 +5,12 @@ costs at most 8x one bare Madgwick update measured in the same run. Times are th
 minimum over several repeats of the mean over many calls (the minimum is the least
 disturbed by the other processes sharing the CPU), in microseconds per call.
 
+The target is about the plain Python code, so it is judged on the pure-Python run. With
+the compiled build (``groundstation.native``) the bench runs twice: compiled in this
+process, then pure Python in a child (``VTVL_PURE_PYTHON=1``); the compiled table shows
+the speed-up and its ratio (the bare Madgwick update gains more from compiling than the
+allocation-heavy step, so its compiled ratio is larger and is not the target's).
+
 Usage: ``python bench/gnc_step.py [--iterations N] [--repeats R]``.
 
 Layout (two owners, coordinate through this file):
@@ -19,9 +25,13 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
+import subprocess
+import sys
 import time
 from collections.abc import Callable
 
+from groundstation import native
 from groundstation.gnc_mirror.ahrs import Madgwick
 from groundstation.gnc_mirror.mekf import Mekf
 from groundstation.gnc_mirror.navigation import Navigator
@@ -160,6 +170,8 @@ def main(argv: list[str] | None = None) -> None:
     args = p.parse_args(argv)
     n, r = args.iterations, args.repeats
 
+    pure = native.status != "compiled"
+    print(f"== {'pure Python (the target)' if pure else 'compiled (groundstation.native)'}")
     madgwick = time_madgwick_us(n, r)
     print(f"madgwick update        {madgwick:8.2f} us/call  (baseline)")
     mekf = time_mekf_us(max(1000, n // 4), max(1, r - 2))
@@ -171,9 +183,14 @@ def main(argv: list[str] | None = None) -> None:
         print("fast-loop step         (not yet timed: FlightSoftware.step pending)")
     else:
         ratio = step / madgwick
-        verdict = "OK" if ratio <= TARGET_RATIO else "OVER TARGET"
+        verdict = ("OK" if ratio <= TARGET_RATIO else "OVER TARGET") if pure else \
+            "judged on the pure-Python run below"
         print(f"fast-loop step         {step:8.2f} us/call  ({ratio:5.1f}x madgwick, "
               f"target <= {TARGET_RATIO:.0f}x: {verdict})")
+    if not pure:
+        env = {**os.environ, native.PURE_ENV: "1"}
+        subprocess.run([sys.executable, __file__, *(argv if argv is not None else
+                                                    sys.argv[1:])], env=env, check=True)
 
 
 if __name__ == "__main__":
