@@ -36,6 +36,8 @@ import time
 
 import numpy as np
 
+STREAM_POLL_S = 0.02   # groundstation/commands/stream_cmd.py's conn.poll timeout
+
 
 def vehicle(port: int, seconds: float, ready) -> None:
     """Send the 1 kHz mix to 127.0.0.1:port for ``seconds`` (its own process)."""
@@ -129,10 +131,17 @@ def measure(seconds: float, batch_ms: float, dashboard: bool) -> dict:
     cpu0, wall0 = time.process_time(), time.perf_counter()
     ru0 = resource.getrusage(resource.RUSAGE_SELF)
     ready.set()
-    while proc.is_alive() or time.perf_counter() - wall0 < 0.2:
-        conn.poll(0.002)
-        if not proc.is_alive() and time.perf_counter() - wall0 > seconds + 0.5:
-            break
+    # the ground station's loop as `vtvl stream` runs it (poll with a 20 ms timeout: select
+    # returns as soon as a datagram arrives); the vehicle process is looked at every
+    # 0.1 s only, so the bench's own waitpid calls stay out of the measured CPU
+    next_check = wall0
+    while True:
+        conn.poll(STREAM_POLL_S)
+        now = time.perf_counter()
+        if now >= next_check:
+            next_check = now + 0.1
+            if not proc.is_alive() and now - wall0 > 0.2:
+                break
     for _ in range(20):
         conn.poll(0.002)
     if dash is not None:
