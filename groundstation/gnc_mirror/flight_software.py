@@ -591,7 +591,7 @@ class FlightSoftware:
             self.prefilter.set_gyro_bias(b)
             self.prefilter.reset()
             parts.append("gyro bias ({:.3f}, {:.3f}, {:.3f}) deg/s".format(
-                *(math.degrees(v) for v in b)))
+                *[math.degrees(v) for v in b]))
         # The attitude integrated during the calibration used the uncorrected gyro (1
         # deg/s of bias is 1 deg of heading per second, which no accelerometer sees):
         # restart the AHRS from the mean resting accelerometer, heading zero as at

@@ -165,8 +165,8 @@ class Navigator:
     def reset(self, pos_enu_m: Vec3 = (0.0, 0.0, 0.0),
               vel_enu_m_s: Vec3 = (0.0, 0.0, 0.0)) -> None:
         """Restart at a known state (default: standing on the pad at home)."""
-        self._px, self._py, self._pz = (float(v) for v in pos_enu_m)
-        self._vx, self._vy, self._vz = (float(v) for v in vel_enu_m_s)
+        self._px, self._py, self._pz = [float(v) for v in pos_enu_m]
+        self._vx, self._vy, self._vz = [float(v) for v in vel_enu_m_s]
         self._bx = self._by = self._bz = 0.0
         self.acc_enu_m_s2: Vec3 = (0.0, 0.0, 0.0)
         self._q: Quat | None = None
