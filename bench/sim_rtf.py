@@ -145,7 +145,7 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=5)
     a = ap.parse_args()
 
-    print(f"hot loop (simulator + GNC mirror): {native.status}")
+    print(f"hot loop (groundstation.native): {native.status}")
     pure = native.load_pure("groundstation.sim.rigid_body")
     rk4 = _best(lambda: bare_step_us(pure.rk4_step, pure.RigidBodyState), a.repeats)
     ours = _best(lambda: bare_step_us(step), a.repeats)

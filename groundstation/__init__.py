@@ -4,5 +4,5 @@ from . import native as _native
 
 __version__ = "0.1.0"
 
-# compiled simulator/GNC when built and current, else the same code as pure Python
+# the compiled hot loop when built and current, else the same code as pure Python
 _native.select()

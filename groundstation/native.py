@@ -3,7 +3,7 @@
 The simulator's 1 kHz loop and the mirror's 500 Hz flight software are plain Python
 floats and tuples (issue 4), the link's framing and codec plain bytes; mypyc compiles
 the very same typed source to a C extension per module (the simulator and mirror about
-3x faster, the link about 1.3x) with the same IEEE-754 double arithmetic, so a flight is
+3x faster: ``bench/sim_rtf.py`` (a)) with the same IEEE-754 double arithmetic, so a flight is
 identical compiled or not (``tests/test_native.py`` flies both and compares). Nothing
 is written twice: the ``.py`` files stay the only source, and the pure-Python code runs
 whenever the compiled build is missing, out of date, or turned off.
@@ -121,14 +121,14 @@ def select() -> str:
         names = ", ".join(m.rsplit(".", 1)[1] + ".py" for m in stale[:3])
         more = f" and {len(stale) - 3} more" if len(stale) > 3 else ""
         status = f"pure (compiled build older than {names}{more})"
-        print(f"vtvl: the compiled simulator/GNC is older than {names}{more}; running the "
+        print(f"vtvl: the compiled hot loop is older than {names}{more}; running the "
               "pure-Python code (about 3x slower). Rebuild: "
               ".venv/bin/python scripts/build_native.py", file=sys.stderr)
     sys.meta_path.insert(0, _SourceFinder())
     return status
 
 
-def build(jobs: int = 2) -> None:
+def build() -> None:
     """Compile :data:`MODULES` in place with mypyc and write the manifest."""
     from mypyc.build import mypycify  # build-time only (scripts/install.sh)
     from setuptools import Distribution
@@ -147,7 +147,6 @@ def build(jobs: int = 2) -> None:
     dist = Distribution({"name": "vtvl-native", "ext_modules": exts})
     cmd = dist.get_command_obj("build_ext")
     cmd.inplace = True
-    cmd.parallel = jobs
     cmd.build_temp = str(BUILD_DIR / "temp")
     dist.run_command("build_ext")
     MANIFEST.write_text(json.dumps({"sources": source_digests()}, indent=1) + "\n")
