@@ -144,3 +144,22 @@ def test_sitl_imu_dropout_trips_the_stale_failsafe(sitl_binary):
     assert all(mode != 6 for t, mode in modes if t < fault_t)
     assert any(mode == 6 for t, mode in modes if t > fault_t)   # VTVL_FLIGHT_MODE_KILL
     assert res.vehicle.sim.pwm.main_us == 1000.0
+
+
+def test_sitl_heartbeats_keep_1hz_across_the_switch_to_simulation_time(sitl_binary):
+    """The SITL clock steps back from wall time to simulation time at the first
+    HIL_SENSOR. Its heartbeat deadline used to stay on the old clock: the first
+    heartbeat of the flight came at 2.0 s of simulation time, on the ground station's
+    2 s link timeout (a false link-down on slow machines). Now 1 Hz from the start."""
+    beats: list[float] = []
+
+    def on_poll(vehicle, msgs):
+        beats.extend(vehicle.t_s for m in msgs
+                     if m.get_msgId() == 0 and m.get_srcSystem() == 1)
+
+    res = sitl.run(scenarios.get("hover").with_duration(2.0),
+                   sitl.SitlOptions(binary=sitl_binary, on_poll=on_poll))
+    assert not res.metrics["crashed"]
+    assert len(beats) >= 3, beats
+    assert beats[0] <= 1.05, beats
+    assert max(b - a for a, b in zip(beats, beats[1:], strict=False)) <= 1.05, beats

@@ -252,12 +252,12 @@ def test_row9_full_cut_ground_station_shows_link_loss_within_2s(sitl_exe):
     sc = scenarios.get("fault-link").with_duration(8.0)
     res, conn, relay = _fly_with(sitl_exe, sc, seen, relay=RadioCut,
                                  relay_args={"cut_s": cut_s}, on_conn=on_conn)
-    # the first "down" after the cut; the session's start can also show one at 2.0 s
-    # (the SITL's second heartbeat late on the sim clock; seen on 2026-12-20, also at
-    # the 2026-12-13 commit; not yet explained, README "Known limits"), not this row
-    downs = [t for t, kind in events if kind == "down" and t > cut_s]
+    # no false down before the cut: the SITL's clock stepping back from wall to
+    # simulation time at HIL start once delayed its second heartbeat to 2.0 s (fixed
+    # in Comms: a beat is sent when the deadline is more than a period ahead)
+    downs = [t for t, kind in events if kind == "down"]
     assert downs, events
-    assert downs[0] <= cut_s + 2.0 + 0.05, (downs, cut_s)
+    assert cut_s < downs[0] <= cut_s + 2.0 + 0.05, (downs, cut_s)
     assert relay.dropped["down"] > 0 and relay.passed_in_cut["up"] > 0
     assert all(t < cut_s for t, _ in seen.texts)         # nothing heard after the cut
     # the vehicle's own side: FS_LINK_TIMEOUT after its last ground heartbeat its

@@ -76,9 +76,13 @@ void Comms::poll(uint64_t now_us) {
             }
         }
     }
-    if (now_us_ >= next_heartbeat_us_ || now_us_ + 2000000 < next_heartbeat_us_) {
+    // 1 Hz. A deadline more than a period ahead means the clock stepped back (the SITL
+    // clock going from wall to simulation time when HIL starts): beat now, not when the
+    // new clock reaches the old deadline, up to 2 s later (the ground station's timeout).
+    constexpr uint64_t kHeartbeatPeriodUs = 1000000;
+    if (now_us_ >= next_heartbeat_us_ || now_us_ + kHeartbeatPeriodUs < next_heartbeat_us_) {
         send_heartbeat();
-        next_heartbeat_us_ = now_us_ + 1000000;  // 1 Hz
+        next_heartbeat_us_ = now_us_ + kHeartbeatPeriodUs;
     }
     stream_params();
     send_due_telemetry();

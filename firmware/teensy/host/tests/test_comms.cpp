@@ -71,6 +71,25 @@ TEST(comms_heartbeat_1hz_fields) {
     CHECK(hb.custom_mode == VTVL_FLIGHT_MODE_ATTITUDE && hb.system_status == MAV_STATE_ACTIVE);
 }
 
+TEST(comms_heartbeat_restarts_when_the_clock_steps_back) {
+    // The SITL clock steps back from wall time to simulation time when HIL starts. A
+    // heartbeat booked a period ahead of the old clock must not wait for the new one to
+    // catch up: with a start-up of 1-2 s of wall time that wait was past the ground
+    // station's 2 s link timeout (the false link-down at 2.0 s).
+    Rig r;
+    r.now = 0;
+    r.comms.begin(r.now);
+    r.step(1000000);                       // t = 1 s of wall time: a beat, next at 2 s
+    r.now = 2000;                          // HIL starts: simulation time 2 ms
+    r.comms.poll(r.now);
+    CHECK(of(drain(r.io), MAVLINK_MSG_ID_HEARTBEAT).size() == 1);
+    int beats = 0;
+    for (int i = 0; i < 1000; ++i) {       // then 1 Hz again on the new clock
+        beats += static_cast<int>(of(r.step(), MAVLINK_MSG_ID_HEARTBEAT).size());
+    }
+    CHECK(beats == 1);
+}
+
 TEST(comms_gcs_heartbeat_tracked) {
     Rig r;
     CHECK(!r.comms.gcs_seen());
