@@ -18,6 +18,8 @@ import pytest
 from groundstation import native
 
 REPO = Path(__file__).resolve().parents[1]
+# the installed console script, as a user runs it: its sys.path lacks the repository root
+# (a shared library placed there once failed to import only this way)
 VTVL = Path(sys.executable).with_name("vtvl")
 BUILT = native._compiled_present()
 
@@ -52,6 +54,8 @@ def _metrics(env: dict[str, str]) -> dict:
 
 @needs_build
 def test_compiled_and_pure_python_fly_the_same_flight():
+    # a stale or failed build would make both runs pure and the comparison empty
+    assert native.status == "compiled", native.status
     compiled = _metrics(_env())
     pure = _metrics(_env(**{native.PURE_ENV: "1"}))
     assert compiled["sim_duration_s"] > 3.0

@@ -39,7 +39,8 @@ TIMESYNC_PENDING = 16  # outstanding TIMESYNC requests remembered for RTT matchi
 #: Our ground station's HEARTBEAT rate [Hz, session clock]. The vehicle lands after
 #: FS_LINK_TIMEOUT (2 s) without one, so at MAVLink's customary 1 Hz two lost in a row
 #: would end the flight: on a radio losing 2.7 % of heartbeats (1 % loss plus bit errors
-#: of 1e-4 on a 21-byte frame) that is every ~25 min (``bench/soak.py`` landed at 167 s).
+#: of 1e-4 on a 21-byte frame) that is expected every ~25 min (``bench/soak.py`` landed at
+#: 167 s).
 #: At 5 Hz it takes ten in a row.
 GCS_HEARTBEAT_HZ = 5.0
 
