@@ -56,9 +56,10 @@ MODULES: tuple[str, ...] = (
     "groundstation.gnc_mirror.navigation", "groundstation.gnc_mirror.params",
     "groundstation.gnc_mirror.pid", "groundstation.gnc_mirror.quat",
     "groundstation.gnc_mirror.types",
-    # the link's per-message path: framing, the lean codec, the telemetry schedule
+    # the link's per-message path: framing, the lean codec, the telemetry schedule and
+    # the SIL vehicle's side of the protocol
     "groundstation.link.fast_codec", "groundstation.link.framing",
-    "groundstation.sil.telemetry",
+    "groundstation.sil.telemetry", "groundstation.sil.protocol",
 )
 
 #: mypyc's shared library of the group, inside the package (the repository root is not

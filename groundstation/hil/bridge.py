@@ -168,29 +168,28 @@ class HilBridge:
         sim = self.sim
         now = sim.t_us
         due = sim.sensors_due()
-        mav = self.mav
-        send = self.conn.send
+        send = self.conn.send_fields   # straight to the frame: no pymavlink object
         st = self.stats
         if due.gnss is not None:
             g = due.gnss
-            send(mav.hil_gps_encode(now, GPS_FIX_3D if g.fix else GPS_NO_FIX,
-                                    int(round(g.lat_deg * 1e7)), int(round(g.lon_deg * 1e7)),
-                                    0, 100, 100, _UINT16_UNKNOWN, 0, 0, 0, _UINT16_UNKNOWN,
-                                    10 if g.fix else 0))
+            send("HIL_GPS", (now, GPS_FIX_3D if g.fix else GPS_NO_FIX,
+                             int(round(g.lat_deg * 1e7)), int(round(g.lon_deg * 1e7)), 0, 100,
+                             100, _UINT16_UNKNOWN, 0, 0, 0, _UINT16_UNKNOWN,
+                             10 if g.fix else 0))
             st.hil_gps_sent += 1
         if due.tof is not None:
-            send(mav.vtvl_tof_encode(now, due.tof.range_m, 1 if due.tof.valid else 0))
+            send("VTVL_TOF", (now, due.tof.range_m, 1 if due.tof.valid else 0))
             st.tof_sent += 1
         if due.power is not None:
-            send(mav.vtvl_power_encode(now, due.power.voltage_v, due.power.current_a))
+            send("VTVL_POWER", (now, due.power.voltage_v, due.power.current_a))
             st.power_sent += 1
         if not due.imu:
             st.imu_gaps += 1
             return None
         imu = due.imu[-1]
         a, w = imu.accel_m_s2, imu.gyro_rad_s
-        send(mav.hil_sensor_encode(now, a[0], a[1], a[2], w[0], w[1], w[2], 0.0, 0.0, 0.0,
-                                   101325.0, 0.0, 0.0, 20.0, HIL_SENSOR_ACC_GYRO, 0))
+        send("HIL_SENSOR", (now, a[0], a[1], a[2], w[0], w[1], w[2], 0.0, 0.0, 0.0, 101325.0,
+                            0.0, 0.0, 20.0, HIL_SENSOR_ACC_GYRO, 0))
         st.hil_sensor_sent += 1
         return now
 

@@ -93,8 +93,13 @@ def _t4(v: Any) -> Quat:
     return (float(v[0]), float(v[1]), float(v[2]), float(v[3]))
 
 
+# The dataclasses below are plain slotted records, not frozen: a frozen dataclass's
+# ``__init__`` sets each field through ``object.__setattr__`` and costs ~5x as much, and a
+# vehicle builds ~1000 of them per simulated second (``bench/sim_rtf.py`` (b)). Treat
+# them as values all the same: nothing here or above mutates one.
+
 # --- custom telemetry (ENU on the wire) ------------------------------------------------
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class VehicleState:
     """VTVL_STATE: the estimated state x = [p_E, v_E, q, omega_B] (VEHICLE.md "Frames and state").
 
@@ -114,7 +119,7 @@ class VehicleState:
     armed: bool
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class Actuators:
     """VTVL_ACTUATORS: commands before the mixer and PWM written to the pins."""
 
@@ -132,7 +137,7 @@ class Actuators:
     saturation: int
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class ControllerRecord:
     """VTVL_CONTROLLER: one PID loop's terms for one axis, in the loop's own units."""
 
@@ -150,7 +155,7 @@ class ControllerRecord:
     saturated: bool
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class Setpoint:
     """VTVL_SETPOINT: attitude (q body->ENU, or display angles relative to upright),
     altitude, ENU position and throttle; ``mask`` (:class:`SetpointMask` bits) says which
@@ -169,7 +174,7 @@ class Setpoint:
     target_component: int = 1
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class TofRange:
     """VTVL_TOF: slant range along -x_B from the bottom ToF sensor."""
 
@@ -178,7 +183,7 @@ class TofRange:
     valid: bool
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class Power:
     """VTVL_POWER: propulsion pack measurement."""
 
@@ -188,7 +193,7 @@ class Power:
 
 
 # --- standard messages ------------------------------------------------------------------
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class Imu:
     """HIGHRES_IMU, body axes unchanged (FRD = the paper's body axes, x_B up the nose)."""
 
@@ -204,7 +209,7 @@ class Imu:
     imu_id: int = 0
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class Gnss:
     """GPS_RAW_INT. Altitude is MSL (the vehicle uses the ToF for height, VEHICLE.md)."""
 
@@ -222,7 +227,7 @@ class Gnss:
     v_acc_m: float = math.nan
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class Attitude:
     """ATTITUDE_QUATERNION, converted: ``q`` is OUR body->ENU quaternion (the wire carries
     MAVLink's body->NED one); body rates pass unchanged (FRD body axes)."""
@@ -232,7 +237,7 @@ class Attitude:
     rates_body_rad_s: Vec3
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class LocalPosition:
     """LOCAL_POSITION_NED, converted to ENU."""
 
@@ -241,7 +246,7 @@ class LocalPosition:
     vel_enu_m_s: Vec3
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class ServoOutputs:
     """SERVO_OUTPUT_RAW: ``pwm_us[i]`` is servo output i+1 (16 entries, 0 = unused)."""
 
@@ -250,7 +255,7 @@ class ServoOutputs:
     pwm_us: tuple[int, ...]
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class Battery:
     """SYS_STATUS or BATTERY_STATUS battery fields (``source`` says which).
 
@@ -268,7 +273,7 @@ class Battery:
     temperature_c: float = math.nan
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class StatusText:
     """STATUSTEXT: ``severity`` is MAV_SEVERITY (0 emergency .. 7 debug)."""
 
@@ -278,7 +283,7 @@ class StatusText:
     chunk_seq: int = 0
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class Heartbeat:
     """HEARTBEAT; flight mode from ``custom_mode``, armed from ``base_mode`` (dialect
     wire conventions). ``src_system``/``src_component`` come from the frame header."""
@@ -474,71 +479,106 @@ def encode(mav: Any, data: Telemetry) -> Any:
     ENU in, MAVLink frames out: :class:`Attitude` and :class:`LocalPosition` are
     converted to NED here. Raises ``TypeError`` for a type with no encoding.
     """
-    if isinstance(data, VehicleState):
-        return mav.vtvl_state_encode(
-            data.time_us, list(data.pos_enu_m), list(data.vel_enu_m_s), list(data.q),
-            list(data.rates_body_rad_s), data.tilt_rad, data.estimator_flags,
-            data.failsafe_flags, int(data.flight_mode), int(data.armed))
-    if isinstance(data, Actuators):
-        return mav.vtvl_actuators_encode(
-            data.time_us, data.tvc_pitch_cmd_rad, data.tvc_yaw_cmd_rad, data.main_throttle,
-            data.roll_left_throttle, data.roll_right_throttle, data.tvc_pitch_pwm_us,
-            data.tvc_yaw_pwm_us, data.main_pwm_us, data.roll_left_pwm_us,
-            data.roll_right_pwm_us, data.saturation)
-    if isinstance(data, ControllerRecord):
-        return mav.vtvl_controller_encode(
-            data.time_us, int(data.axis), int(data.loop), data.setpoint, data.measurement,
-            data.error, data.p, data.i, data.d, data.ff, data.output, int(data.saturated))
-    if isinstance(data, Setpoint):
-        return mav.vtvl_setpoint_encode(
-            data.target_system, data.target_component, data.mask, list(data.q), data.roll_rad,
-            data.pitch_rad, data.yaw_rad, data.alt_m, data.east_m, data.north_m, data.throttle)
-    if isinstance(data, TofRange):
-        return mav.vtvl_tof_encode(data.time_us, data.range_m, int(data.valid))
-    if isinstance(data, Power):
-        return mav.vtvl_power_encode(data.time_us, data.voltage_v, data.current_a)
-    if isinstance(data, Imu):
-        a, g, mg = data.accel_body_m_s2, data.gyro_body_rad_s, data.mag_body_gauss
-        return mav.highres_imu_encode(
-            data.time_us, a[0], a[1], a[2], g[0], g[1], g[2], mg[0], mg[1], mg[2],
-            data.abs_pressure_hpa, data.diff_pressure_hpa, data.pressure_alt_m,
-            data.temperature_c, data.fields_updated, data.imu_id)
-    if isinstance(data, Gnss):
-        sats = 255 if data.satellites_visible is None else data.satellites_visible
-        return mav.gps_raw_int_encode(
-            data.time_us, data.fix_type, round(data.lat_deg * 1e7), round(data.lon_deg * 1e7),
-            round(data.alt_msl_m * 1e3), _u16(data.hdop * 100), _u16(data.vdop * 100),
-            _u16(data.ground_speed_m_s * 100), _u16(data.course_deg * 100), sats,
-            h_acc=_i_or(data.h_acc_m, 1e3, 0), v_acc=_i_or(data.v_acc_m, 1e3, 0))
-    if isinstance(data, Attitude):
-        qn = to_ned_quat(data.q)
-        r = data.rates_body_rad_s
-        return mav.attitude_quaternion_encode(
-            data.time_boot_ms, qn[0], qn[1], qn[2], qn[3], r[0], r[1], r[2])
-    if isinstance(data, LocalPosition):
-        p, v = enu_to_ned(data.pos_enu_m), enu_to_ned(data.vel_enu_m_s)
-        return mav.local_position_ned_encode(
-            data.time_boot_ms, p[0], p[1], p[2], v[0], v[1], v[2])
-    if isinstance(data, ServoOutputs):
-        pwm = list(data.pwm_us) + [0] * (16 - len(data.pwm_us))
-        return mav.servo_output_raw_encode(data.time_us, data.port, *pwm[:16])
-    if isinstance(data, Battery):
-        return _encode_battery(mav, data)
-    if isinstance(data, StatusText):
-        return mav.statustext_encode(data.severity, data.text.encode("utf-8")[:50],
-                                     data.id, data.chunk_seq)
-    if isinstance(data, Heartbeat):
-        return mav.heartbeat_encode(data.mav_type, data.autopilot, data.base_mode,
-                                    data.custom_mode, data.system_status)
-    raise TypeError(f"no MAVLink encoding for {type(data).__name__}")
+    name, args = encode_fields(data)
+    return getattr(mav, f"{name.lower()}_encode")(*args)
 
 
-def _encode_battery(mav: Any, b: Battery) -> Any:
+def encode_fields(data: Telemetry) -> tuple[str, tuple[Any, ...]]:
+    """``(message name, constructor arguments)`` for ``data``: what :func:`encode` builds.
+
+    The arguments are the generated message class's, in declaration order (arrays as
+    sequences), so a connection can pack the frame without building the message object
+    (:meth:`Connection.send_fields`). Raises ``TypeError`` for a type with no encoding.
+    """
+    fn = _ENCODERS.get(type(data))
+    if fn is None:
+        fn = next((_ENCODERS[k] for k in type(data).__mro__ if k in _ENCODERS), None)
+    if fn is None:
+        raise TypeError(f"no MAVLink encoding for {type(data).__name__}")
+    return fn(data)
+
+
+def _e_state(d: VehicleState) -> tuple[str, tuple[Any, ...]]:
+    return ("VTVL_STATE", (d.time_us, list(d.pos_enu_m), list(d.vel_enu_m_s), list(d.q),
+                           list(d.rates_body_rad_s), d.tilt_rad, d.estimator_flags,
+                           d.failsafe_flags, int(d.flight_mode), int(d.armed)))
+
+
+def _e_actuators(d: Actuators) -> tuple[str, tuple[Any, ...]]:
+    return ("VTVL_ACTUATORS", (d.time_us, d.tvc_pitch_cmd_rad, d.tvc_yaw_cmd_rad,
+                               d.main_throttle, d.roll_left_throttle, d.roll_right_throttle,
+                               d.tvc_pitch_pwm_us, d.tvc_yaw_pwm_us, d.main_pwm_us,
+                               d.roll_left_pwm_us, d.roll_right_pwm_us, d.saturation))
+
+
+def _e_controller(d: ControllerRecord) -> tuple[str, tuple[Any, ...]]:
+    return ("VTVL_CONTROLLER", (d.time_us, int(d.axis), int(d.loop), d.setpoint,
+                                d.measurement, d.error, d.p, d.i, d.d, d.ff, d.output,
+                                int(d.saturated)))
+
+
+def _e_setpoint(d: Setpoint) -> tuple[str, tuple[Any, ...]]:
+    return ("VTVL_SETPOINT", (d.target_system, d.target_component, d.mask, list(d.q),
+                              d.roll_rad, d.pitch_rad, d.yaw_rad, d.alt_m, d.east_m, d.north_m,
+                              d.throttle))
+
+
+def _e_tof(d: TofRange) -> tuple[str, tuple[Any, ...]]:
+    return ("VTVL_TOF", (d.time_us, d.range_m, int(d.valid)))
+
+
+def _e_power(d: Power) -> tuple[str, tuple[Any, ...]]:
+    return ("VTVL_POWER", (d.time_us, d.voltage_v, d.current_a))
+
+
+def _e_imu(d: Imu) -> tuple[str, tuple[Any, ...]]:
+    a, g, mg = d.accel_body_m_s2, d.gyro_body_rad_s, d.mag_body_gauss
+    return ("HIGHRES_IMU", (d.time_us, a[0], a[1], a[2], g[0], g[1], g[2], mg[0], mg[1],
+                            mg[2], d.abs_pressure_hpa, d.diff_pressure_hpa, d.pressure_alt_m,
+                            d.temperature_c, d.fields_updated, d.imu_id))
+
+
+def _e_gnss(d: Gnss) -> tuple[str, tuple[Any, ...]]:
+    sats = 255 if d.satellites_visible is None else d.satellites_visible
+    return ("GPS_RAW_INT", (d.time_us, d.fix_type, round(d.lat_deg * 1e7),
+                            round(d.lon_deg * 1e7), round(d.alt_msl_m * 1e3),
+                            _u16(d.hdop * 100), _u16(d.vdop * 100),
+                            _u16(d.ground_speed_m_s * 100), _u16(d.course_deg * 100), sats,
+                            0, _i_or(d.h_acc_m, 1e3, 0), _i_or(d.v_acc_m, 1e3, 0)))
+
+
+def _e_attitude(d: Attitude) -> tuple[str, tuple[Any, ...]]:
+    qn = to_ned_quat(d.q)
+    r = d.rates_body_rad_s
+    return ("ATTITUDE_QUATERNION", (d.time_boot_ms, qn[0], qn[1], qn[2], qn[3],
+                                    r[0], r[1], r[2]))
+
+
+def _e_local_position(d: LocalPosition) -> tuple[str, tuple[Any, ...]]:
+    p, v = enu_to_ned(d.pos_enu_m), enu_to_ned(d.vel_enu_m_s)
+    return ("LOCAL_POSITION_NED", (d.time_boot_ms, p[0], p[1], p[2], v[0], v[1], v[2]))
+
+
+def _e_servos(d: ServoOutputs) -> tuple[str, tuple[Any, ...]]:
+    pwm = list(d.pwm_us) + [0] * (16 - len(d.pwm_us))
+    return ("SERVO_OUTPUT_RAW", (d.time_us, d.port, *pwm[:16]))
+
+
+def _e_statustext(d: StatusText) -> tuple[str, tuple[Any, ...]]:
+    return ("STATUSTEXT", (d.severity, d.text.encode("utf-8")[:50], d.id, d.chunk_seq))
+
+
+def _e_heartbeat(d: Heartbeat) -> tuple[str, tuple[Any, ...]]:
+    return ("HEARTBEAT", (d.mav_type, d.autopilot, d.base_mode, d.custom_mode,
+                          d.system_status))
+
+
+def _e_battery(b: Battery) -> tuple[str, tuple[Any, ...]]:
     current_ca = _i_or(b.current_a, 100, -1)
     remaining = _i_or(b.remaining_frac, 100, -1)
     if b.source == "SYS_STATUS":
-        return mav.sys_status_encode(0, 0, 0, 0, _u16(b.voltage_v * 1e3), current_ca,
-                                     remaining, 0, 0, 0, 0, 0, 0)
+        return ("SYS_STATUS", (0, 0, 0, 0, _u16(b.voltage_v * 1e3), current_ca, remaining,
+                               0, 0, 0, 0, 0, 0))
     if b.source != "BATTERY_STATUS":
         raise ValueError(f"Battery.source must be SYS_STATUS or BATTERY_STATUS, not {b.source!r}")
     cells_mv = [_u16(v * 1e3) for v in (b.cell_voltages_v or (b.voltage_v,))]
@@ -546,6 +586,25 @@ def _encode_battery(mav: Any, b: Battery) -> Any:
         raise ValueError("BATTERY_STATUS carries at most 14 cell voltages")
     cells_mv += [_U16_UNKNOWN] * (10 - len(cells_mv)) if len(cells_mv) < 10 else []
     ext = cells_mv[10:] + [0] * (14 - max(10, len(cells_mv)))
-    return mav.battery_status_encode(
-        b.battery_id, 0, 0, _i_or(b.temperature_c, 100, _I16_UNKNOWN), cells_mv[:10],
-        current_ca, _i_or(b.consumed_mah, 1, -1), -1, remaining, voltages_ext=ext)
+    # time_remaining 0 and charge_state 0: unknown (MAVLink's defaults)
+    return ("BATTERY_STATUS", (b.battery_id, 0, 0, _i_or(b.temperature_c, 100, _I16_UNKNOWN),
+                               cells_mv[:10], current_ca, _i_or(b.consumed_mah, 1, -1), -1,
+                               remaining, 0, 0, ext))
+
+
+_ENCODERS: dict[type, Callable[[Any], tuple[str, tuple[Any, ...]]]] = {
+    Imu: _e_imu,
+    ControllerRecord: _e_controller,
+    VehicleState: _e_state,
+    Actuators: _e_actuators,
+    TofRange: _e_tof,
+    Power: _e_power,
+    Gnss: _e_gnss,
+    Setpoint: _e_setpoint,
+    Attitude: _e_attitude,
+    LocalPosition: _e_local_position,
+    ServoOutputs: _e_servos,
+    Battery: _e_battery,
+    StatusText: _e_statustext,
+    Heartbeat: _e_heartbeat,
+}

@@ -14,15 +14,15 @@ deadlines) reads the session clock, so a simulation running at 20x real time dri
 from __future__ import annotations
 
 import collections
-import contextlib
 import threading
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 from groundstation import dialect
 from groundstation.link.clock import Clock, WallClock
 from groundstation.link.errors import LinkClosed, LinkTimeout
+from groundstation.link.fast_codec import FrameWriter
 from groundstation.link.framing import MSG_ID_SETUP_SIGNING, FrameParser, frame_msgid
 from groundstation.link.presence import LinkEvent, Presence
 from groundstation.link.signing import SigningConfig, apply_signing, guarded_mavlink_class
@@ -59,6 +59,34 @@ class _ReplayClock:
 
     def unix_time_us(self) -> int:
         return self.time_us
+
+
+def _frame_writer(module: Any) -> FrameWriter:
+    """The generated module's :class:`FrameWriter` (its plans are built once per module)."""
+    writer = getattr(module, "_vtvl_frame_writer", None)
+    if writer is None:
+        writer = module._vtvl_frame_writer = FrameWriter(module)
+    return writer
+
+
+class _Batch:
+    """The context manager of :meth:`Connection.batched` (a class: it runs every step)."""
+
+    __slots__ = ("_conn", "_outer")
+
+    def __init__(self, conn: Connection) -> None:
+        self._conn = conn
+        self._outer = False
+
+    def __enter__(self) -> None:
+        conn = self._conn
+        self._outer = conn._batch is None
+        if self._outer:
+            conn._batch = []
+
+    def __exit__(self, *exc: object) -> None:
+        if self._outer:
+            self._conn._flush_batch()
 
 
 class _TransportWriter:
@@ -144,6 +172,7 @@ class Connection:
         self._send_lock = threading.Lock()
         self._batch: list[bytes] | None = None
         self._parser = FrameParser(self.mav, self.module.mavlink_map, self.stats)
+        self._frames = _frame_writer(self.module)
         self.closed = False
         self.events: list[LinkEvent] = []  # every event so far, newest last
         now = self.started_s = self.clock.now_s()
@@ -164,6 +193,29 @@ class Connection:
             raise LinkClosed(f"{self.url} is closed")
         with self._send_lock:
             self.mav.send(msg)
+
+    def send_fields(self, name: str, args: tuple[Any, ...]) -> None:
+        """Send message ``name`` (``"HIGHRES_IMU"``) from its constructor arguments.
+
+        The same frame, sequence number and counters as ``send(mav.<name>_encode(*args))``;
+        unsigned MAVLink 2 frames are packed without building the message object
+        (:class:`~groundstation.link.fast_codec.FrameWriter`), signed ones by pymavlink.
+        ``args`` come from :func:`groundstation.link.codec.encode_fields`.
+        """
+        if self.closed:
+            raise LinkClosed(f"{self.url} is closed")
+        mav = self.mav
+        with self._send_lock:
+            if (not self._frames.enabled or mav.signing.sign_outgoing
+                    or mav.send_callback is not None):
+                mav.send(getattr(mav, f"{name.lower()}_encode")(*args))
+                return
+            seq = mav.seq
+            frame = self._frames.frame(name, args, seq, mav.srcSystem, mav.srcComponent)
+            self._write_frame(frame)
+            mav.seq = (seq + 1) % 256
+            mav.total_packets_sent += 1
+            mav.total_bytes_sent += len(frame)
 
     def poll(self, timeout_s: float = 0.0) -> list[Any]:
         """Read what arrived within ``timeout_s`` [s wall], run the timers, deliver.
@@ -286,32 +338,28 @@ class Connection:
         if item in items:
             items.remove(item)
 
-    @contextlib.contextmanager
-    def batched(self) -> Iterator[None]:
-        """Collect the frames sent inside the block and write them together.
+    def batched(self) -> _Batch:
+        """Collect the frames sent inside the ``with`` block and write them together.
 
         One write (one UDP datagram of at most :data:`BATCH_MAX_BYTES`) carries several
         frames: a vehicle streaming a step's telemetry makes one syscall instead of one
-        per message. MAVLink parsers take any number of frames per datagram.
+        per message. MAVLink parsers take any number of frames per datagram. A nested
+        block joins the outer one.
         """
-        if self._batch is not None:  # nested: the outer block writes
-            yield
-            return
-        self._batch = []
-        try:
-            yield
-        finally:
-            frames, self._batch = self._batch, None
-            chunk: list[bytes] = []
-            size = 0
-            for frame in frames:
-                if chunk and size + len(frame) > BATCH_MAX_BYTES:
-                    self._write_chunk(chunk)
-                    chunk, size = [], 0
-                chunk.append(frame)
-                size += len(frame)
-            if chunk:
+        return _Batch(self)
+
+    def _flush_batch(self) -> None:
+        frames, self._batch = self._batch or [], None
+        chunk: list[bytes] = []
+        size = 0
+        for frame in frames:
+            if chunk and size + len(frame) > BATCH_MAX_BYTES:
                 self._write_chunk(chunk)
+                chunk, size = [], 0
+            chunk.append(frame)
+            size += len(frame)
+        if chunk:
+            self._write_chunk(chunk)
 
     def _write_frame(self, frame: bytes) -> None:
         if self._batch is not None:

@@ -8,6 +8,9 @@ the field order and arrays). ``bench/sim_rtf.py`` (b) measures the effect.
 * :func:`pack_v2` replaces ``_pack`` for unsigned MAVLink 2 frames (the generated
   per-message ``pack`` still builds the payload); anything else -- signing on, MAVLink 1
   forced, no ``fastcrc`` -- goes to pymavlink's own ``_pack``.
+* :class:`FrameWriter` packs an unsigned MAVLink 2 frame straight from a message's
+  constructor arguments, with no message object at all (the vehicle's telemetry streams,
+  :meth:`Connection.send_fields`).
 * :class:`FastDecoder` decodes an unsigned MAVLink 2 frame of a known ID when the
   connection has no signing key; anything else goes to ``MAVLink.decode`` (signature
   checks, the allowlist callback, MAVLink 1, unknown IDs), so what is accepted and
@@ -20,6 +23,7 @@ Both keep what pymavlink's objects carry (``_header``, ``_payload``, ``_crc``,
 
 from __future__ import annotations
 
+import inspect
 import operator
 import struct
 from collections.abc import Callable
@@ -36,12 +40,12 @@ STX_V2 = 0xFD
 HEADER_V2 = 10
 _HEADER = struct.Struct("<BBBBBBBHB")
 _CRC = struct.Struct("<H")
-_CRC_INIT = 0xFFFF
 
 
 def crc_with_extra(frame_body: bytes | bytearray, crc_extra: int) -> int:
-    """MAVLink's CRC-16/MCRF4XX over a frame without its STX, then CRC_EXTRA."""
-    return _mcrf4xx(bytes((crc_extra,)), _mcrf4xx(bytes(frame_body), _CRC_INIT))
+    """MAVLink's CRC-16/MCRF4XX over a frame without its STX, then CRC_EXTRA (one call:
+    the checksum's initial value is MCRF4XX's own 0xFFFF)."""
+    return _mcrf4xx(bytes(frame_body) + bytes((crc_extra,)))
 
 
 def install_fast_pack(module: ModuleType) -> None:
@@ -75,6 +79,74 @@ def install_fast_pack(module: ModuleType) -> None:
 
     pack_v2._vtvl_fast = True  # type: ignore[attr-defined]
     base._pack = pack_v2
+
+
+class _WirePlan:
+    """How one message type's constructor arguments become its wire payload."""
+
+    def __init__(self, msgtype: Any) -> None:
+        self.msg_id: int = msgtype.id
+        self.id_bytes: bytes = struct.pack("<I", msgtype.id)[:3]
+        self.crc_extra_byte: bytes = bytes((msgtype.crc_extra,))
+        self.packer: struct.Struct = msgtype.unpacker
+        declared = list(msgtype.fieldnames)
+        chars = {n for n, t in zip(declared, msgtype.fieldtypes) if t == "char"}
+        # wire order: (index of the constructor argument, array length or 0 for a scalar
+        # or a char[] string, which packs as one item)
+        self.slots: list[tuple[int, int]] = [
+            (declared.index(n), 0 if n in chars else n_items)
+            for n, n_items in zip(msgtype.ordered_fieldnames, msgtype.array_lengths)]
+        #: no arrays: the wire order is one itemgetter
+        self.pick: Any = (operator.itemgetter(*(i for i, _ in self.slots))
+                          if len(self.slots) > 1 and all(n == 0 for _, n in self.slots)
+                          else None)
+        params = list(inspect.signature(msgtype.__init__).parameters.values())[1:]
+        self.defaults: tuple[Any, ...] = tuple(p.default for p in params)
+        self.n_args: int = len(declared)
+
+    def payload(self, args: tuple[Any, ...]) -> bytes:
+        """The untrimmed payload for full constructor arguments ``args``."""
+        if self.pick is not None:
+            return self.packer.pack(*self.pick(args))
+        flat: list[Any] = []
+        for i, n_items in self.slots:
+            if n_items == 0:
+                flat.append(args[i])
+            else:
+                arr = args[i]
+                for k in range(n_items):
+                    flat.append(arr[k])
+        return self.packer.pack(*flat)
+
+
+class FrameWriter:
+    """Unsigned MAVLink 2 frames straight from constructor arguments.
+
+    ``frame(name, args, seq, sysid, compid)`` is the frame pymavlink writes for
+    ``mav.<name>_encode(*args)`` (byte for byte, ``tests/link/test_fast_codec.py``), without
+    the message object, its header object and its generic ``_pack``: the vehicle's
+    telemetry streams are ~1000 messages per simulated second (``bench/sim_rtf.py`` (b)).
+    Missing trailing arguments take the constructor's defaults (extension fields).
+    """
+
+    def __init__(self, module: ModuleType) -> None:
+        self._plans: dict[str, _WirePlan] = {
+            cls.msgname: _WirePlan(cls) for cls in module.mavlink_map.values()}
+        self.enabled = _mcrf4xx is not None and float(module.WIRE_PROTOCOL_VERSION) == 2.0
+
+    def frame(self, name: str, args: tuple[Any, ...], seq: int, sysid: int,
+              compid: int) -> bytes:
+        """The whole frame; ``KeyError`` for an unknown name, ``struct.error`` or
+        ``IndexError`` for arguments the message cannot carry (as pymavlink raises)."""
+        plan = self._plans[name]
+        if len(args) < plan.n_args:
+            args = tuple(args) + plan.defaults[len(args):]
+        payload = plan.payload(args)
+        trimmed = payload.rstrip(b"\x00") or payload[:1]
+        # the frame after its STX: len, incompat, compat, seq, sysid, compid, msgid (3 bytes)
+        core = bytes((len(trimmed), 0, 0, seq, sysid, compid)) + plan.id_bytes + trimmed
+        crc = _mcrf4xx(core + plan.crc_extra_byte)   # crc_with_extra, without its copies
+        return b"\xfd" + core + _CRC.pack(crc)
 
 
 def _field_builder(msgtype: Any) -> Callable[[tuple], list]:
@@ -119,8 +191,8 @@ class FastDecoder:
         self._mav = mav
         self._slow = mav.decode
         self._header_cls = module.MAVLink_header
-        self._types: dict[int, tuple[type, Any, int, Callable[[tuple], list]]] = {
-            msg_id: (cls, cls.unpacker, cls.crc_extra, _field_builder(cls))
+        self._types: dict[int, tuple[type, Any, bytes, Callable[[tuple], list]]] = {
+            msg_id: (cls, cls.unpacker, bytes((cls.crc_extra,)), _field_builder(cls))
             for msg_id, cls in module.mavlink_map.items()
         }
         self.enabled = _mcrf4xx is not None
@@ -135,19 +207,18 @@ class FastDecoder:
         mlen = frame[1]
         if entry is None or len(frame) != mlen + HEADER_V2 + 2:
             return self._slow(frame)   # unknown ID or bad length: pymavlink's answer
-        cls, unpacker, crc_extra, build = entry
+        cls, unpacker, crc_extra_byte, build = entry
         end = HEADER_V2 + mlen
         crc = frame[end] | (frame[end + 1] << 8)
-        if crc != crc_with_extra(frame[1:end], crc_extra):
+        if crc != _mcrf4xx(frame[1:end] + crc_extra_byte):   # crc_with_extra, one copy
             return self._slow(frame)   # raises the invalid-CRC MAVError
-        payload = bytes(frame[HEADER_V2:end])
         size = unpacker.size
-        if mlen < size:
-            payload += bytes(size - mlen)
-        elif mlen > size:
-            payload = payload[:size]
         try:
-            m = cls(*build(unpacker.unpack(payload)))
+            if mlen >= size:   # a longer payload (a newer dialect's extensions) is cut
+                fields = unpacker.unpack_from(frame, HEADER_V2)
+            else:              # MAVLink 2 dropped trailing zero bytes: put them back
+                fields = unpacker.unpack(frame[HEADER_V2:end] + bytes(size - mlen))
+            m = cls(*build(fields))
         except Exception:  # noqa: BLE001 - pymavlink's own MAVError, from its decode
             return self._slow(frame)
         m._signed = False
@@ -158,4 +229,4 @@ class FastDecoder:
         return m
 
 
-__all__ = ["FastDecoder", "crc_with_extra", "install_fast_pack"]
+__all__ = ["FastDecoder", "FrameWriter", "crc_with_extra", "install_fast_pack"]

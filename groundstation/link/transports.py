@@ -22,6 +22,7 @@ import struct
 import time
 import tty
 from pathlib import Path
+from typing import Any
 
 from groundstation.link.errors import LinkClosed, LinkUnreachable
 from groundstation.link.urls import LinkUrl
@@ -307,7 +308,7 @@ class UdpInTransport(Transport):
     def __init__(self, url: LinkUrl) -> None:
         super().__init__(url)
         self.peer: object = None          # the most recent sender
-        self.peers: dict[object, float] = {}   # sender -> last heard (monotonic s)
+        self.peers: dict[Any, float] = {}   # sender -> last heard (monotonic s)
         self._sock = socket.socket(_family(url.host), socket.SOCK_DGRAM)
         try:
             self._sock.bind((url.host, url.port))

@@ -129,14 +129,21 @@ class VehicleProtocol:
         return hb
 
     def send(self, data: Any) -> None:
-        msg = codec.encode(self.mav, data) if not hasattr(data, "pack") else data
+        """Send a codec dataclass or a built MAVLink message (and log it on board)."""
         if self.onboard_log is not None:  # issue 9: logged whether or not the link is up
-            self.onboard_log.record(msg)
-        self._link_send(msg)
+            self._log_record(data)
+        self._link_send(data)
 
-    def _link_send(self, msg: Any) -> None:
+    def _link_send(self, data: Any) -> None:
+        """Onto the link: a dataclass is packed straight to its frame (``send_fields``)."""
         if self.link_enabled:
-            self.conn.send(msg)
+            if hasattr(data, "pack"):
+                self.conn.send(data)
+            else:
+                self.conn.send_fields(*codec.encode_fields(data))
+
+    def _log_record(self, data: Any) -> None:
+        self.onboard_log.record(data if hasattr(data, "pack") else codec.encode(self.mav, data))
 
     def status(self, severity: int, text: str) -> None:
         """STATUSTEXT, chunked (MAVLink 2 id/chunk_seq) when longer than 50 characters."""
@@ -332,25 +339,22 @@ class VehicleProtocol:
                 self.fs.pop_events()
                 return
             self.flush_events()   # into the on-board log only (the link is down)
-            self._telemetry(now_us, imu, tof, gnss, power, log.rates, log.record)
+            self._telemetry(now_us, imu, tof, gnss, power, log.rates, self._log_record)
             return
         if self.signing_enabled and now_us >= self._next_signing_save_us:
             self.save_signing()
         with self.conn.batched():  # one datagram per step, not one per message
             self.flush_events()
             if log is not None:
-                self._telemetry(now_us, imu, tof, gnss, power, log.rates, log.record)
+                self._telemetry(now_us, imu, tof, gnss, power, log.rates, self._log_record)
             self._telemetry(now_us, imu, tof, gnss, power, self.rates, self._link_send)
 
     def _telemetry(self, now_us: int, imu: ImuSample | None, tof: TofSample | None,
                    gnss: GnssSample | None, power: PowerSample | None,
                    r: TelemetryRates, emit: Callable[[Any], None]) -> None:
-        """Build what ``r`` says is due and hand each message to ``emit``."""
-        mav = self.mav
-
-        def send(data: Any) -> None:
-            emit(codec.encode(mav, data))
-
+        """Build what ``r`` says is due and hand each to ``emit`` (a codec dataclass, or
+        the MAVLink message where it is decorated after encoding)."""
+        send = emit
         st = self.fs.state
         if imu is not None and r.due("HIGHRES_IMU", now_us):
             send(codec.Imu(imu.time_us, imu.accel_m_s2, imu.gyro_rad_s,
@@ -399,7 +403,7 @@ class VehicleProtocol:
         v = st.battery_v
         if v is not None:
             if r.due("SYS_STATUS", now_us):
-                sys_status = codec.encode(mav, codec.Battery("SYS_STATUS", v))
+                sys_status = codec.encode(self.mav, codec.Battery("SYS_STATUS", v))
                 if self.onboard_log is not None:  # issue 9: MAV_SYS_STATUS_LOGGING bits
                     self.onboard_log.decorate(sys_status)
                 emit(sys_status)

@@ -10,7 +10,7 @@ import types
 import pytest
 
 from groundstation import dialect
-from groundstation.link.fast_codec import FastDecoder
+from groundstation.link.fast_codec import FastDecoder, FrameWriter
 
 MOD = dialect.load()
 INT_RANGES = {
@@ -33,6 +33,11 @@ def _value(rng: random.Random, ftype: str, zero: bool):
 def random_message(cls: type, rng: random.Random, zero_tail: bool = False):
     """An instance with random field values; ``zero_tail`` zeroes the last half of the
     fields (MAVLink 2 trims trailing zero bytes off the payload)."""
+    return cls(*random_args(cls, rng, zero_tail))
+
+
+def random_args(cls: type, rng: random.Random, zero_tail: bool = False) -> list:
+    """Random constructor arguments for ``cls``, in declaration order."""
     args = []
     n = len(cls.fieldnames)
     # array_lengths follows the wire order (ordered_fieldnames), fieldtypes the declared
@@ -44,7 +49,7 @@ def random_message(cls: type, rng: random.Random, zero_tail: bool = False):
             args.append([_value(rng, ftype, zero) for _ in range(length)])
         else:
             args.append(_value(rng, ftype, zero))
-    return cls(*args)
+    return args
 
 
 def _mav(**kw):
@@ -117,3 +122,36 @@ def test_damage_and_signing_get_pymavlink_answers() -> None:
     assert got._signed and got.get_msgId() == 0
     with pytest.raises(MOD.MAVError, match="signature"):
         fast.decode(frame)
+
+
+@pytest.mark.parametrize("zero_tail", [False, True])
+def test_frame_writer_is_byte_identical_for_every_message(zero_tail: bool) -> None:
+    """Straight from constructor arguments, the frame pymavlink's message + pack writes;
+    arguments left off take the constructor's defaults (the extension fields)."""
+    rng = random.Random(4)
+    mav = _mav()
+    writer = FrameWriter(MOD)
+    assert writer.enabled
+    n_short = 0
+    for seq, (_, cls) in enumerate(ALL * 3):
+        args = random_args(cls, rng, zero_tail)
+        mav.seq = seq % 256
+        ref = cls(*args).pack(mav)
+        assert writer.frame(cls.msgname, tuple(args), mav.seq, 7, 9) == ref, cls.msgname
+        required = cls.__init__.__code__.co_argcount - 1 - len(cls.__init__.__defaults__ or ())
+        if required < len(args):
+            n_short += 1
+            short = tuple(args[:required])
+            assert writer.frame(cls.msgname, short, mav.seq, 7, 9) == cls(*short).pack(mav)
+    assert n_short > 10   # the dialect has many messages with extension fields
+
+
+def test_frame_writer_refuses_what_pymavlink_refuses() -> None:
+    writer = FrameWriter(MOD)
+    with pytest.raises(KeyError):
+        writer.frame("NO_SUCH_MESSAGE", (), 0, 1, 1)
+    with pytest.raises(struct.error):   # 300 does not fit HEARTBEAT's uint8 type
+        writer.frame("HEARTBEAT", (300, 0, 0, 0, 0, 3), 0, 1, 1)
+    with pytest.raises(IndexError):     # a 4-element quaternion given 3
+        writer.frame("ATTITUDE_QUATERNION", (0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, [0, 0, 0]),
+                     0, 1, 1)

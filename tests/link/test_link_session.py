@@ -132,3 +132,51 @@ def test_frame_hooks_see_tx_and_rx_frames_with_time():
     finally:
         gcs.close()
         veh.close()
+
+
+def test_send_fields_writes_what_send_writes_signed_or_not():
+    """``send_fields`` (no message object) and ``send`` (pymavlink's) put the same frames,
+    sequence numbers and counters on a real UDP socket, unsigned and signed."""
+    from groundstation.link import codec
+
+    veh = Connection("udpin:127.0.0.1:0", system_id=1, component_id=1, gcs_heartbeat=False)
+    host, port = veh.local_address
+    gcs = Connection(f"udpout:{host}:{port}", heartbeat_hz=0)
+    tx: list[bytes] = []
+    gcs.add_frame_hook(lambda d, raw, t: d == "tx" and tx.append(bytes(raw)))
+    rx: list = []
+    veh.subscribe(rx.append)
+    data = [codec.Imu(5, (0.1, 0.2, 9.8), (0.01, -0.02, 0.03), fields_updated=0x3F),
+            codec.Gnss(7, 3, 37.5, 127.0, 20.0, h_acc_m=1.5),
+            codec.VehicleState(9, (1, 2, 3), (0, 0, 1), (1, 0, 0, 0), (0, 0, 0), 0.1, 3, 0,
+                               codec.FlightMode.ALT_HOLD, True)]
+    try:
+        for key in (None, bytes(range(32))):
+            if key is not None:   # the unsigned round is read before the key is set
+                assert pump([gcs, veh], lambda: len(rx) >= 6)
+                gcs.setup_signing(key)
+                veh.setup_signing(key)
+            for d in data:
+                seq = gcs.mav.seq
+                gcs.send_fields(*codec.encode_fields(d))
+                fast = tx[-1]
+                gcs.mav.seq = seq
+                if key is not None:   # a signed frame carries the next timestamp
+                    gcs.mav.signing.timestamp -= 1
+                gcs.send(codec.encode(gcs.mav, d))
+                assert fast == tx[-1], type(d).__name__
+                assert (fast[0], fast[2] & 1) == (0xFD, int(key is not None))
+        assert gcs.mav.total_packets_sent == 12
+        assert gcs.stats.snapshot()["tx_messages"] == 12
+        # all six unsigned frames arrive; of each signed pair (one timestamp) the second
+        # is a replay to the receiver and refused
+        assert pump([gcs, veh], lambda: len(rx) >= 9)
+        plain = mod.MAVLink(None)
+        want = [codec.decode(plain.decode(bytearray(f))) for f in tx[0:6:2]]
+        assert [type(w) for w in want] == [type(d) for d in data]
+        pairs = [w for w in want for _ in range(2)]
+        assert [repr(codec.decode(m)) for m in rx] == [repr(w) for w in pairs + want]
+        assert [m._signed for m in rx] == [False] * 6 + [True] * 3
+    finally:
+        gcs.close()
+        veh.close()
