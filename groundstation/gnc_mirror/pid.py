@@ -29,20 +29,37 @@ from dataclasses import dataclass
 _INF = math.inf
 
 
-@dataclass(slots=True)
+@dataclass(slots=True, init=False)
 class PidInfo:
-    """One update's terms (VTVL_CONTROLLER fields), in the loop's units."""
+    """One update's terms (VTVL_CONTROLLER fields), in the loop's units.
 
-    setpoint: float = 0.0
-    measurement: float = 0.0
-    error: float = 0.0
-    p: float = 0.0
-    i: float = 0.0
-    d: float = 0.0
-    ff: float = 0.0
-    output: float = 0.0
-    saturated: bool = False
-    valid: bool = True          # False: a non-finite input was ignored, output held
+    Its own ``__init__`` (``init=False``) is compiled with the module: one is built per
+    loop update (see :mod:`.types`)."""
+
+    setpoint: float
+    measurement: float
+    error: float
+    p: float
+    i: float
+    d: float
+    ff: float
+    output: float
+    saturated: bool
+    valid: bool                 # False: a non-finite input was ignored, output held
+
+    def __init__(self, setpoint: float = 0.0, measurement: float = 0.0, error: float = 0.0,
+                 p: float = 0.0, i: float = 0.0, d: float = 0.0, ff: float = 0.0,
+                 output: float = 0.0, saturated: bool = False, valid: bool = True) -> None:
+        self.setpoint = setpoint
+        self.measurement = measurement
+        self.error = error
+        self.p = p
+        self.i = i
+        self.d = d
+        self.ff = ff
+        self.output = output
+        self.saturated = saturated
+        self.valid = valid
 
 
 class Pid:

@@ -13,18 +13,31 @@ from dataclasses import dataclass
 from .quat import Vec3
 
 
-@dataclass(slots=True)
+# The sample types are built several times per fast-loop step, so each writes its own
+# ``__init__`` (``init=False``): compiled with the module, it is native code, where the one
+# the dataclass decorator generates at import stays interpreted.
+@dataclass(slots=True, init=False)
 class ImuSample:
     time_us: int
     gyro_rad_s: Vec3        # body rates (p, q, r)
     accel_m_s2: Vec3        # specific force, body axes (reads +g along x_B upright at rest)
 
+    def __init__(self, time_us: int, gyro_rad_s: Vec3, accel_m_s2: Vec3) -> None:
+        self.time_us = time_us
+        self.gyro_rad_s = gyro_rad_s
+        self.accel_m_s2 = accel_m_s2
 
-@dataclass(slots=True)
+
+@dataclass(slots=True, init=False)
 class TofSample:
     time_us: int
     range_m: float          # slant range along -x_B
     valid: bool
+
+    def __init__(self, time_us: int, range_m: float, valid: bool) -> None:
+        self.time_us = time_us
+        self.range_m = range_m
+        self.valid = valid
 
 
 @dataclass(slots=True)
@@ -35,25 +48,39 @@ class GnssSample:
     fix: bool
 
 
-@dataclass(slots=True)
+@dataclass(slots=True, init=False)
 class PowerSample:
     time_us: int
     voltage_v: float
     current_a: float
 
+    def __init__(self, time_us: int, voltage_v: float, current_a: float) -> None:
+        self.time_us = time_us
+        self.voltage_v = voltage_v
+        self.current_a = current_a
 
-@dataclass(slots=True)
+
+@dataclass(slots=True, init=False)
 class ActuatorPwm:
     """What the flight software writes to its five PWM pins, microseconds.
 
     HIL_ACTUATOR_CONTROLS carries these as controls[0..4] (dialect "HIL" channel map).
     """
 
-    main_us: float = 1000.0
-    tvc_pitch_us: float = 1500.0
-    tvc_yaw_us: float = 1500.0
-    roll_left_us: float = 1000.0
-    roll_right_us: float = 1000.0
+    main_us: float
+    tvc_pitch_us: float
+    tvc_yaw_us: float
+    roll_left_us: float
+    roll_right_us: float
+
+    def __init__(self, main_us: float = 1000.0, tvc_pitch_us: float = 1500.0,
+                 tvc_yaw_us: float = 1500.0, roll_left_us: float = 1000.0,
+                 roll_right_us: float = 1000.0) -> None:
+        self.main_us = main_us
+        self.tvc_pitch_us = tvc_pitch_us
+        self.tvc_yaw_us = tvc_yaw_us
+        self.roll_left_us = roll_left_us
+        self.roll_right_us = roll_right_us
 
     def to_hil_controls(self) -> tuple[float, float, float, float, float]:
         return (

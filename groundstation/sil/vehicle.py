@@ -119,7 +119,8 @@ class SilVehicle(PlannedFlight):
             self.protocol.link_enabled = not sim.link_dropped
         self._apply_events(now)
         pwm = fs.step(now, imu, tof, gnss, power)
-        if not self.held:
+        held = self.held   # at the new time (sim.held above was set before the step)
+        if not held:
             sim.set_actuators(pwm)
         if self.protocol is not None:
             self.protocol.telemetry(now, imu, tof, gnss, power)
@@ -128,7 +129,7 @@ class SilVehicle(PlannedFlight):
         elif fs.state.events:
             fs.pop_events()
         self.steps += 1
-        if self.steps % TRACE_EVERY_STEPS == 0 and not self.held:
+        if self.steps % TRACE_EVERY_STEPS == 0 and not held:
             self.plan.record(self.sim.truth)
 
     def run_until(self, t_s: float) -> None:

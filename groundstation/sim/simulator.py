@@ -181,7 +181,7 @@ class TruthState:
     torque_body_nm: Vec3            # total torque of the last step about the CG
 
 
-@dataclass(slots=True)
+@dataclass(slots=True, init=False)
 class SensorOutputs:
     """Samples generated since the previous :meth:`Simulator.sensors_due` call.
 
@@ -193,6 +193,13 @@ class SensorOutputs:
     tof: TofSample | None
     gnss: GnssSample | None
     power: PowerSample | None
+
+    def __init__(self, imu: list[ImuSample], tof: TofSample | None, gnss: GnssSample | None,
+                 power: PowerSample | None) -> None:   # compiled (gnc_mirror.types says why)
+        self.imu = imu
+        self.tof = tof
+        self.gnss = gnss
+        self.power = power
 
 
 class Simulator:
