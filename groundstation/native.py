@@ -42,7 +42,9 @@ PURE_ENV = "VTVL_PURE_PYTHON"
 #: workers: a compiled frozen dataclass does not unpickle), plans, analysis (scipy), and
 #: ``link.codec``, whose dataclasses hand IntEnum members to users: compiled, an
 #: ``int`` field (or ``FlightMode | int``, which mypy simplifies to ``int``) stores a
-#: plain int and the member's ``.name`` is gone.
+#: plain int and the member's ``.name`` is gone. ``link.tlog`` neither: its exceptions
+#: subclass builtins, which mypyc does not compile. A compiled class takes no attributes
+#: it does not declare and no interpreted subclasses (``Connection``, ``VehicleProtocol``).
 MODULES: tuple[str, ...] = (
     "groundstation.sim.actuators", "groundstation.sim.aero", "groundstation.sim.battery",
     "groundstation.sim.ground", "groundstation.sim.rigid_body", "groundstation.sim.sensors",
@@ -56,9 +58,10 @@ MODULES: tuple[str, ...] = (
     "groundstation.gnc_mirror.navigation", "groundstation.gnc_mirror.params",
     "groundstation.gnc_mirror.pid", "groundstation.gnc_mirror.quat",
     "groundstation.gnc_mirror.types",
-    # the link's per-message path: framing, the lean codec, the telemetry schedule and
-    # the SIL vehicle's side of the protocol
-    "groundstation.link.fast_codec", "groundstation.link.framing",
+    # the link's per-message path: the connection, framing, the lean codec, counters, the
+    # telemetry schedule and the SIL vehicle's side of the protocol
+    "groundstation.link.connection", "groundstation.link.fast_codec",
+    "groundstation.link.framing", "groundstation.link.stats",
     "groundstation.sil.telemetry", "groundstation.sil.protocol",
 )
 

@@ -190,7 +190,6 @@ class FastDecoder:
     def __init__(self, mav: Any, module: ModuleType) -> None:
         self._mav = mav
         self._slow = mav.decode
-        self._header_cls = module.MAVLink_header
         self._types: dict[int, tuple[type, Any, bytes, Callable[[tuple], list]]] = {
             msg_id: (cls, cls.unpacker, bytes((cls.crc_extra,)), _field_builder(cls))
             for msg_id, cls in module.mavlink_map.items()
@@ -225,7 +224,13 @@ class FastDecoder:
         m._msgbuf = frame
         m._payload = frame[6:end]
         m._crc = crc
-        m._header = self._header_cls(msg_id, 0, frame[3], mlen, frame[4], frame[5], frame[6])
+        h = m._header   # the one the constructor made, given this frame's values
+        h.incompat_flags = 0
+        h.compat_flags = frame[3]
+        h.mlen = mlen
+        h.seq = frame[4]
+        h.srcSystem = frame[5]
+        h.srcComponent = frame[6]
         return m
 
 

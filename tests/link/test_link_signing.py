@@ -51,13 +51,22 @@ def tof(mav, t: int):
     return mav.vtvl_tof_encode(t, 1.0, 1)
 
 
+#: what each connection delivered, by connection (a compiled Connection takes no new
+#: attributes)
+_GOT: dict[int, list] = {}
+
+
+def got(gcs) -> list:
+    return _GOT[id(gcs)]
+
+
 def delivered_tof(gcs) -> list[int]:
-    return [m.time_usec for m in gcs._test_got if m.get_type() == "VTVL_TOF"]
+    return [m.time_usec for m in got(gcs) if m.get_type() == "VTVL_TOF"]
 
 
 def collect(gcs):
-    gcs._test_got = []
-    gcs.subscribe(gcs._test_got.append)
+    _GOT[id(gcs)] = []
+    gcs.subscribe(_GOT[id(gcs)].append)
 
 
 def test_signed_accepted_unsigned_rejected_allowlist_passes(gcs_and_sender):
@@ -75,7 +84,7 @@ def test_signed_accepted_unsigned_rejected_allowlist_passes(gcs_and_sender):
     pump([gcs], lambda: False, timeout_s=0.1)
     assert delivered_tof(gcs) == [1]
     assert gcs.stats.signing_rejected == 2
-    assert {m.get_type() for m in gcs._test_got} >= {"HEARTBEAT", "RADIO_STATUS", "VTVL_TOF"}
+    assert {m.get_type() for m in got(gcs)} >= {"HEARTBEAT", "RADIO_STATUS", "VTVL_TOF"}
     assert gcs.stats.bad_crc == 0
 
 
