@@ -13,7 +13,8 @@ conventions (``dialects/vtvl.xml`` top comment):
 * telemetry at the rates of :class:`TelemetryRates`, sensor samples stamped when
   consumed (the mirror stream).
 
-Every MAVLink object is built through ``conn.mav`` and :mod:`groundstation.link.codec`.
+Every message's fields come from :mod:`groundstation.link.codec` (telemetry is packed
+straight from them by :meth:`Connection.send_fields`; the rest built through ``conn.mav``).
 """
 
 from __future__ import annotations
