@@ -1,9 +1,10 @@
 """Instructions per simulated millisecond of the SIL flight loop, counted by callgrind.
 
 Why: wall-clock figures on these shared machines swing 2x within an hour, so a change of
-10 % in ``sim_rtf`` (b) cannot be seen in them. Valgrind's instruction count does not
-depend on the machine's load: it is the same on every run of the same code, so two
-checkouts compare exactly (user-space instructions only; syscalls and cache misses are
+10 % in ``sim_rtf`` (b) cannot be seen in them. Valgrind's instruction count hardly
+depends on the machine's load: runs of the same code differ by a few percent (what one
+socket read returns depends on timing; three runs gave 142.5k-152.9k), so two checkouts
+compare to within that (user-space instructions only; syscalls and cache misses are
 not in it).
 
 Method: the ``gust`` scenario is flown twice under ``valgrind --tool=callgrind``, with
@@ -14,8 +15,8 @@ Debian's ``valgrind``; each run takes ~30-60 s.
 Usage: ``python bench/sim_instructions.py [--nolink]`` (``--nolink``: the SIL vehicle
 without MAVLink, the campaigns' loop; default: (b), telemetry over UDP to a decoding
 ground station that records the tlog). Measured 2026-12-20 (the same method): (b) about
-210k instructions per simulated ms at 39eeeee and 148k at 18171d1; without the link 74k
-and 65k.
+210k instructions per simulated ms at 39eeeee and 142.5k-152.9k at the end of that day;
+without the link 74k and 65k.
 """
 
 from __future__ import annotations

@@ -110,7 +110,6 @@ class HilBridge:
                              f"{sim.dt_us} us physics steps")
         self.conn = conn
         self.sim = sim
-        self.mav = conn.mav
         self.answer_timeout_s = float(answer_timeout_s)
         self.on_message = on_message
         self.strict = strict

@@ -45,6 +45,7 @@ from groundstation.gnc_mirror.quat import (
     ned_to_enu,
     to_ned_quat,
 )
+from groundstation.link.fast_codec import build_message
 
 # --- message IDs (common.xml and dialects/vtvl.xml) -------------------------------------
 MSG_HEARTBEAT = 0
@@ -479,8 +480,7 @@ def encode(mav: Any, data: Telemetry) -> Any:
     ENU in, MAVLink frames out: :class:`Attitude` and :class:`LocalPosition` are
     converted to NED here. Raises ``TypeError`` for a type with no encoding.
     """
-    name, args = encode_fields(data)
-    return getattr(mav, f"{name.lower()}_encode")(*args)
+    return build_message(mav, *encode_fields(data))
 
 
 def encode_fields(data: Telemetry) -> tuple[str, tuple[Any, ...]]:

@@ -22,7 +22,7 @@ from typing import Any
 from groundstation import dialect
 from groundstation.link.clock import Clock, WallClock
 from groundstation.link.errors import LinkClosed, LinkTimeout
-from groundstation.link.fast_codec import FrameWriter
+from groundstation.link.fast_codec import FrameWriter, build_message
 from groundstation.link.framing import MSG_ID_SETUP_SIGNING, FrameParser, frame_msgid
 from groundstation.link.presence import LinkEvent, Presence
 from groundstation.link.signing import SigningConfig, apply_signing, guarded_mavlink_class
@@ -208,7 +208,7 @@ class Connection:
         with self._send_lock:
             if (not self._frames.enabled or mav.signing.sign_outgoing
                     or mav.send_callback is not None):
-                mav.send(getattr(mav, f"{name.lower()}_encode")(*args))
+                mav.send(build_message(mav, name, args))
                 return
             seq = mav.seq
             frame = self._frames.frame(name, args, seq, mav.srcSystem, mav.srcComponent)

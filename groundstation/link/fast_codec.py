@@ -42,10 +42,15 @@ _HEADER = struct.Struct("<BBBBBBBHB")
 _CRC = struct.Struct("<H")
 
 
-def crc_with_extra(frame_body: bytes | bytearray, crc_extra: int) -> int:
-    """MAVLink's CRC-16/MCRF4XX over a frame without its STX, then CRC_EXTRA (one call:
-    the checksum's initial value is MCRF4XX's own 0xFFFF)."""
-    return _mcrf4xx(bytes(frame_body) + bytes((crc_extra,)))
+def crc_with_extra(frame_body: bytes | bytearray, crc_extra_byte: bytes) -> int:
+    """MAVLink's CRC-16/MCRF4XX over a frame without its STX, then its CRC_EXTRA byte (one
+    call, one copy: the checksum's initial value is MCRF4XX's own 0xFFFF)."""
+    return _mcrf4xx(frame_body + crc_extra_byte)
+
+
+def build_message(mav: Any, name: str, args: tuple[Any, ...]) -> Any:
+    """pymavlink's message ``name`` from its constructor arguments (``mav.<name>_encode``)."""
+    return getattr(mav, f"{name.lower()}_encode")(*args)
 
 
 def install_fast_pack(module: ModuleType) -> None:
@@ -71,7 +76,7 @@ def install_fast_pack(module: ModuleType) -> None:
         self._header = header_cls(msg_id, 0, 0, mlen, seq, sysid, compid)
         body = _HEADER.pack(STX_V2, mlen, 0, 0, seq, sysid, compid, msg_id & 0xFFFF,
                             msg_id >> 16) + trimmed
-        crc = crc_with_extra(body[1:], crc_extra)
+        crc = crc_with_extra(body[1:], bytes((crc_extra,)))
         self._crc = crc
         frame = body + _CRC.pack(crc)
         self._msgbuf = bytearray(frame)
@@ -85,17 +90,17 @@ class _WirePlan:
     """How one message type's constructor arguments become its wire payload."""
 
     def __init__(self, msgtype: Any) -> None:
-        self.msg_id: int = msgtype.id
         self.id_bytes: bytes = struct.pack("<I", msgtype.id)[:3]
         self.crc_extra_byte: bytes = bytes((msgtype.crc_extra,))
         self.packer: struct.Struct = msgtype.unpacker
         declared = list(msgtype.fieldnames)
-        chars = {n for n, t in zip(declared, msgtype.fieldtypes) if t == "char"}
+        chars = {n for n, t in zip(declared, msgtype.fieldtypes, strict=True) if t == "char"}
         # wire order: (index of the constructor argument, array length or 0 for a scalar
         # or a char[] string, which packs as one item)
         self.slots: list[tuple[int, int]] = [
             (declared.index(n), 0 if n in chars else n_items)
-            for n, n_items in zip(msgtype.ordered_fieldnames, msgtype.array_lengths)]
+            for n, n_items in zip(msgtype.ordered_fieldnames, msgtype.array_lengths,
+                                  strict=True)]
         #: no arrays: the wire order is one itemgetter
         self.pick: Any = (operator.itemgetter(*(i for i, _ in self.slots))
                           if len(self.slots) > 1 and all(n == 0 for _, n in self.slots)
@@ -145,7 +150,7 @@ class FrameWriter:
         trimmed = payload.rstrip(b"\x00") or payload[:1]
         # the frame after its STX: len, incompat, compat, seq, sysid, compid, msgid (3 bytes)
         core = bytes((len(trimmed), 0, 0, seq, sysid, compid)) + plan.id_bytes + trimmed
-        crc = _mcrf4xx(core + plan.crc_extra_byte)   # crc_with_extra, without its copies
+        crc = crc_with_extra(core, plan.crc_extra_byte)
         return b"\xfd" + core + _CRC.pack(crc)
 
 
@@ -209,7 +214,7 @@ class FastDecoder:
         cls, unpacker, crc_extra_byte, build = entry
         end = HEADER_V2 + mlen
         crc = frame[end] | (frame[end + 1] << 8)
-        if crc != _mcrf4xx(frame[1:end] + crc_extra_byte):   # crc_with_extra, one copy
+        if crc != crc_with_extra(frame[1:end], crc_extra_byte):
             return self._slow(frame)   # raises the invalid-CRC MAVError
         size = unpacker.size
         try:
@@ -234,4 +239,5 @@ class FastDecoder:
         return m
 
 
-__all__ = ["FastDecoder", "FrameWriter", "crc_with_extra", "install_fast_pack"]
+__all__ = ["FastDecoder", "FrameWriter", "build_message", "crc_with_extra",
+           "install_fast_pack"]

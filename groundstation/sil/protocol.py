@@ -352,10 +352,9 @@ class VehicleProtocol:
 
     def _telemetry(self, now_us: int, imu: ImuSample | None, tof: TofSample | None,
                    gnss: GnssSample | None, power: PowerSample | None,
-                   r: TelemetryRates, emit: Callable[[Any], None]) -> None:
-        """Build what ``r`` says is due and hand each to ``emit`` (a codec dataclass, or
+                   r: TelemetryRates, send: Callable[[Any], None]) -> None:
+        """Build what ``r`` says is due and hand each to ``send`` (a codec dataclass, or
         the MAVLink message where it is decorated after encoding)."""
-        send = emit
         st = self.fs.state
         if imu is not None and r.due("HIGHRES_IMU", now_us):
             send(codec.Imu(imu.time_us, imu.accel_m_s2, imu.gyro_rad_s,
@@ -407,7 +406,7 @@ class VehicleProtocol:
                 sys_status = codec.encode(self.mav, codec.Battery("SYS_STATUS", v))
                 if self.onboard_log is not None:  # issue 9: MAV_SYS_STATUS_LOGGING bits
                     self.onboard_log.decorate(sys_status)
-                emit(sys_status)
+                send(sys_status)
             if r.due("BATTERY_STATUS", now_us):
                 send(codec.Battery("BATTERY_STATUS", v))
 
