@@ -11,8 +11,12 @@ colours, the arrows' origins) is logged once, as static, by
 
 Cost model (Rerun 0.41, this 2-core machine, all SDK threads counted): a logged row
 costs ~40 us per entity whatever its width, a ``send_columns`` ~70 us per call whatever
-its length. So a batch of one row is ``rec.log``-ged (the SDK's chunk batcher coalesces
-rows into large chunks), longer batches go through ``send_columns``, and the component
+its length, in a tight loop. The live dashboard logs in short bursts every 10 ms, and
+after a 10 ms sleep the same code costs several times as much here (caches gone cold:
+a bare ``pa.array`` of 3 floats 3 us in a loop, 22 us after the sleep); in that regime a
+``send_columns`` burst costs more than logging up to ~30 rows one by one. So short
+batches (:data:`ROW_MODE_MAX_ROWS`) are ``rec.log``-ged (the SDK's chunk batcher
+coalesces the rows into large chunks), longer ones go through ``send_columns``, and the component
 arrays are built here straight from NumPy (no archetype objects, no per-call
 validation). Rows and their times go straight to the SDK's native layer
 (``rerun_bindings.log_arrow_msg`` and ``set_time_*_nanos``, what ``rec.log`` and
@@ -148,10 +152,13 @@ class Times:
 
 
 #: Batches of at most this many rows go row by row through ``rec.log`` (the SDK's chunk
-#: batcher coalesces them): a one-row ``send_columns`` costs ~70 us of CPU here (and is
-#: a chunk of its own in the file), a logged row ~40 us. Longer batches (replay, the
-#: 500 Hz IMU) use ``send_columns``.
-ROW_MODE_MAX_ROWS = 1
+#: batcher coalesces them); longer ones (replay, a live batch after a stall) use
+#: ``send_columns``, a chunk of its own in the file. Measured here on one 6-wide entity
+#: logged every 10 ms (process CPU per burst, the SDK's threads included): rows 750-930
+#: us for 2-16 rows and 1150 us for 24-32, ``send_columns`` 1200-1330 us whatever the
+#: length. The live 500 Hz IMU (5 rows a batch) went from columns to rows with this
+#: bound: ``bench/live_latency.py`` 29.3-32.4 % of a core -> 23.8-24.5 % (was 1).
+ROW_MODE_MAX_ROWS = 16
 
 
 _TIME_SET = threading.local()   # Rerun's set_time is per thread: so is this cache
