@@ -18,7 +18,7 @@ simulated seconds. Reported:
   hour-long *hover* is not flyable: with no magnetometer, by the paper's design, the
   heading error grows ~6 deg per minute of flight, GNSS is gated out after 5-9 min and
   position hold is lost; README "Limits of the hardware");
-* the worst latency from the vehicle packing a VTVL_STATE to the ground station
+* the worst latency from the vehicle writing a VTVL_STATE frame to the ground station
   decoding it (wall time, in this one process), and the real-time factor.
 
 Run: ``.venv/bin/python bench/soak.py [--sim-s 3600]``.
@@ -35,6 +35,7 @@ from pathlib import Path
 from groundstation.dashboard.memory import rss_mb
 from groundstation.dashboard.sim_view import SimSessionView
 from groundstation.link.faults import parse_link_faults
+from groundstation.link.framing import HEADER_V2, frame_msgid
 from groundstation.link.tlog import index_tlog
 from groundstation.sil.runner import RunOptions, run
 from groundstation.sim import scenarios
@@ -93,18 +94,19 @@ def main() -> None:
             state["gcs"] = conn
             view.on_gcs(conn)
 
+        def stamp_vtvl_state(direction: str, frame: bytes, _t_us: int) -> None:
+            # the vehicle's connection hands each frame it writes to its hooks (the
+            # compiled VehicleProtocol cannot be wrapped); time_usec, VTVL_STATE's first
+            # (uint64) field, starts the MAVLink 2 payload
+            if direction == "tx" and frame_msgid(frame) == MSG_ID_VTVL_STATE:
+                t = int.from_bytes(frame[HEADER_V2:HEADER_V2 + 8], "little")
+                state["sent_wall"][t] = time.perf_counter()
+
         def on_poll(vehicle, msgs) -> None:
             view.on_poll(vehicle, msgs)
-            if state["vehicle"] is None:  # stamp each step's telemetry with its wall time
+            if state["vehicle"] is None:  # stamp each VTVL_STATE frame with its write time
                 state["vehicle"] = vehicle
-                proto = vehicle.protocol
-                inner = proto.telemetry
-
-                def stamped(now_us, *args):
-                    state["sent_wall"][now_us] = time.perf_counter()
-                    return inner(now_us, *args)
-
-                proto.telemetry = stamped
+                vehicle.conn.add_frame_hook(stamp_vtvl_state)
             now = time.perf_counter()
             for m in msgs:
                 if m.get_msgId() == MSG_ID_VTVL_STATE:
@@ -171,7 +173,7 @@ def main() -> None:
     print(f"  process RSS after warm-up {warm:.0f} MB, after the run {rss_end:.0f} MB "
           f"({growth:+.1f} %: the simulator's flight trace +{trace_growth:.0f} MB, and the "
           f"run's metrics, computed on numpy copies of it)  dashboard .rrd {rrd_mb:.0f} MB")
-    print(f"  worst VTVL_STATE latency (pack -> decode, wall) {state['worst_ms']:.1f} ms")
+    print(f"  worst VTVL_STATE latency (write -> decode, wall) {state['worst_ms']:.1f} ms")
     print(f"  flight: crashed={res.metrics['crashed']}, airborne {airborne_s:.0f} of "
           f"{a.sim_s:.0f} s, sorties {sortie_count(a.sim_s)} landed {state['landed']}; "
           f"warnings and failsafes: "
