@@ -12,12 +12,12 @@ colours, the arrows' origins) is logged once, as static, by
 Cost model (Rerun 0.41, this 2-core machine, all SDK threads counted): a logged row
 costs ~40 us per entity whatever its width, a ``send_columns`` ~70 us per call whatever
 its length, in a tight loop. The live dashboard logs in short bursts every 10 ms, and
-after a 10 ms sleep the same code costs several times as much here (caches gone cold:
-a bare ``pa.array`` of 3 floats 3 us in a loop, 22 us after the sleep); in that regime a
-``send_columns`` burst costs more than logging up to ~30 rows one by one. So short
+after a 10 ms sleep the same code costs several times as much here (cold caches or a
+waking vCPU: a bare ``pa.array`` of 3 floats 3 us in a loop, 22 us after the sleep); so a
+``send_columns`` burst there costs more than logging up to ~30 rows one by one. Short
 batches (:data:`ROW_MODE_MAX_ROWS`) are ``rec.log``-ged (the SDK's chunk batcher
-coalesces the rows into large chunks), longer ones go through ``send_columns``, and the component
-arrays are built here straight from NumPy (no archetype objects, no per-call
+coalesces the rows into large chunks), longer ones go through ``send_columns``, and the
+component arrays are built here straight from NumPy (no archetype objects, no per-call
 validation). Rows and their times go straight to the SDK's native layer
 (``rerun_bindings.log_arrow_msg`` and ``set_time_*_nanos``, what ``rec.log`` and
 ``rec.set_time`` call after checking their arguments: the checks cost more than the
