@@ -92,3 +92,57 @@ def test_an_edited_source_runs_as_pure_python_with_a_warning(tmp_path):
     assert path.endswith("simulator.py")            # all or none, not only the edited one
     assert "older than ground.py" in stale.stderr and "build_native.py" in stale.stderr
     assert len(stale.stderr.strip().splitlines()) == 1
+
+
+
+def _instances_by_type() -> dict[str, int]:
+    import collections
+    import gc
+
+    gc.collect()
+    return collections.Counter(type(o).__qualname__ for o in gc.get_objects())
+
+
+@needs_build
+def test_the_compiled_hot_loop_keeps_nothing_per_step():
+    """What the compiled code never releases grows with the flight. Two such leaks ran
+    the hour-long soak's ground station up by 700 MB: three PidInfo records a step
+    (AttitudeInfo held them in a fixed-length tuple field) and every intermediate of a
+    bytes concatenation in the link codec (~200 bytes a frame; mypyc 1.15's ``+``).
+    Fly the SIL vehicle with its ground station over UDP and compare, 8 simulated s
+    apart, the live objects of every type and the bytes Python has allocated, less
+    the flight trace's growth (the simulator keeps it for the metrics)."""
+    import gc
+    import tracemalloc
+
+    from groundstation.sil.runner import RunOptions, run
+    from groundstation.sim import scenarios
+    from groundstation.sim.metrics import TRACE_COLUMNS
+
+    assert native.status == "compiled", native.status
+    row_bytes = 8 * sum(TRACE_COLUMNS.values())
+    marks: dict[float, tuple[dict[str, int], int, int]] = {}
+    got = []
+
+    def on_poll(vehicle, msgs) -> None:
+        got.extend(m.get_type() for m in msgs[:1])
+        for mark in (2.0, 10.0):
+            if vehicle.t_s >= mark and mark not in marks:
+                counts = _instances_by_type()
+                gc.collect()
+                marks[mark] = (counts, tracemalloc.get_traced_memory()[0], len(vehicle.trace))
+
+    tracemalloc.start()
+    try:
+        run(scenarios.get("hover"), RunOptions(seed=0, duration_s=10.5, on_poll=on_poll))
+    finally:
+        tracemalloc.stop()
+    assert len(got) > 100          # the ground station was connected and received
+    (before, mem0, rows0), (after, mem1, rows1) = marks[2.0], marks[10.0]
+    # 8 s is 4000 fast-loop steps and ~8000 frames: a leak of one object a step shows
+    # as +4000 objects, one of 200 bytes a frame as +1.6 MB
+    grown = {k: after[k] - before.get(k, 0) for k in after if after[k] - before.get(k, 0) > 100}
+    assert not grown, grown
+    leaked = (mem1 - mem0) - (rows1 - rows0) * row_bytes
+    assert leaked < 150_000, f"{leaked} bytes kept beyond the flight trace in 8 s"
+

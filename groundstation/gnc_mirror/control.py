@@ -132,7 +132,10 @@ class AttitudeInfo:
     error_rad: Vec3 = (0.0, 0.0, 0.0)
     rate_sp_rad_s: Vec3 = (0.0, 0.0, 0.0)
     command: Vec3 = (0.0, 0.0, 0.0)
-    rate: tuple[PidInfo, PidInfo, PidInfo] = field(
+    # (roll, pitch, yaw). ``tuple[PidInfo, ...]``, not a fixed-length tuple type: mypyc
+    # stores a fixed tuple of objects unboxed in the instance, and in this dataclass it
+    # never released the three records (3 leaked per 500 Hz step: ~600 MB a flight hour)
+    rate: tuple[PidInfo, ...] = field(
         default_factory=lambda: (PidInfo(), PidInfo(), PidInfo()))
     saturation: int = 0          # Saturation.RATE_SETPOINT when a rate setpoint was clamped
     kp_angle: Vec3 = (0.0, 0.0, 0.0)

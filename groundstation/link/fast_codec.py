@@ -36,6 +36,11 @@ except ImportError:  # pragma: no cover - exercised only without fastcrc
     _fast_crc = None  # type: ignore[assignment]
 _mcrf4xx: Any = _fast_crc
 
+# Bytes are joined with ``b"".join``, never ``+``: compiled by mypyc 1.15 (the pinned
+# build, groundstation/native.py), ``a + b`` on bytes keeps a reference to ``a`` forever
+# (its primitive takes ownership of the left operand and its fast path never releases
+# it), so every intermediate of a concatenation leaked: ~200 bytes a frame, 0.2 MB per
+# simulated second of the SIL vehicle's telemetry. tests/test_native.py checks.
 STX_V2 = 0xFD
 HEADER_V2 = 10
 _HEADER = struct.Struct("<BBBBBBBHB")
@@ -45,7 +50,7 @@ _CRC = struct.Struct("<H")
 def crc_with_extra(frame_body: bytes | bytearray, crc_extra_byte: bytes) -> int:
     """MAVLink's CRC-16/MCRF4XX over a frame without its STX, then its CRC_EXTRA byte (one
     call, one copy: the checksum's initial value is MCRF4XX's own 0xFFFF)."""
-    return _mcrf4xx(frame_body + crc_extra_byte)
+    return _mcrf4xx(b"".join((frame_body, crc_extra_byte)))
 
 
 def build_message(mav: Any, name: str, args: tuple[Any, ...]) -> Any:
@@ -74,11 +79,11 @@ def install_fast_pack(module: ModuleType) -> None:
         seq, sysid, compid = mav.seq, mav.srcSystem, mav.srcComponent
         self._payload = trimmed
         self._header = header_cls(msg_id, 0, 0, mlen, seq, sysid, compid)
-        body = _HEADER.pack(STX_V2, mlen, 0, 0, seq, sysid, compid, msg_id & 0xFFFF,
-                            msg_id >> 16) + trimmed
+        body = b"".join((_HEADER.pack(STX_V2, mlen, 0, 0, seq, sysid, compid,
+                                      msg_id & 0xFFFF, msg_id >> 16), trimmed))
         crc = crc_with_extra(body[1:], bytes((crc_extra,)))
         self._crc = crc
-        frame = body + _CRC.pack(crc)
+        frame = b"".join((body, _CRC.pack(crc)))
         self._msgbuf = bytearray(frame)
         return frame
 
@@ -149,9 +154,10 @@ class FrameWriter:
         payload = plan.payload(args)
         trimmed = payload.rstrip(b"\x00") or payload[:1]
         # the frame after its STX: len, incompat, compat, seq, sysid, compid, msgid (3 bytes)
-        core = bytes((len(trimmed), 0, 0, seq, sysid, compid)) + plan.id_bytes + trimmed
+        core = b"".join((bytes((len(trimmed), 0, 0, seq, sysid, compid)), plan.id_bytes,
+                         trimmed))
         crc = crc_with_extra(core, plan.crc_extra_byte)
-        return b"\xfd" + core + _CRC.pack(crc)
+        return b"".join((b"\xfd", core, _CRC.pack(crc)))
 
 
 def _field_builder(msgtype: Any) -> Callable[[tuple], list]:
@@ -221,7 +227,7 @@ class FastDecoder:
             if mlen >= size:   # a longer payload (a newer dialect's extensions) is cut
                 fields = unpacker.unpack_from(frame, HEADER_V2)
             else:              # MAVLink 2 dropped trailing zero bytes: put them back
-                fields = unpacker.unpack(frame[HEADER_V2:end] + bytes(size - mlen))
+                fields = unpacker.unpack(b"".join((frame[HEADER_V2:end], bytes(size - mlen))))
             m = cls(*build(fields))
         except Exception:  # noqa: BLE001 - pymavlink's own MAVError, from its decode
             return self._slow(frame)
