@@ -41,6 +41,13 @@ DEFAULT_ANSWER_TIMEOUT_S = 2.0   # wall time to wait for one HIL_ACTUATOR_CONTRO
 # process takes ~30-40 us to wake on loopback (76 us blocking UDP round trip against
 # 12 us polling, measured here), and the SITL answers in a few us of its own time.
 ANSWER_SPIN_S = 300e-6
+#: In an IMU gap nothing is answered, so after sending a stamped ToF/GNSS/power message
+#: the bridge waits up to this long [s wall] for the flight software's reply (the
+#: step it ran on that message: its telemetry, an IMU-stale STATUSTEXT) before the
+#: simulation moves on. Without it a fast host raced hundreds of simulated ms ahead of
+#: the flight software's reaction (``fault-imu``: the kill at 6.7 s reached the ground
+#: station at 7.0-7.2 s of simulated time, once not before the flight ended at 7.5 s).
+GAP_REPLY_WAIT_S = 0.02
 MSG_ID_HIL_ACTUATOR_CONTROLS = 93
 MSG_ID_VTVL_ACTUATORS = 42501
 HIL_SENSOR_ACC_GYRO = 0x3F       # fields_updated: x/y/z acc + x/y/z gyro
@@ -124,6 +131,7 @@ class HilBridge:
         self.answer_times: list[int] | None = None
         self._answer_t_us = -1
         self._telemetry_pwm: tuple[int, ActuatorPwm] | None = None
+        self._gap_sent = False       # an IMU gap's period sent a stamped message
 
     # ------------------------------------------------------------------ state
     @property
@@ -184,6 +192,8 @@ class HilBridge:
             st.power_sent += 1
         if not due.imu:
             st.imu_gaps += 1
+            self._gap_sent = due.gnss is not None or due.tof is not None or \
+                due.power is not None
             return None
         imu = due.imu[-1]
         a, w = imu.accel_m_s2, imu.gyro_rad_s
@@ -203,7 +213,11 @@ class HilBridge:
         as telemetry tells them (later, at the telemetry rate, than an answer would).
         """
         if stamp is None:
-            self.poll_once()
+            if self._gap_sent:
+                self._wait_gap_reply(self.sim.t_us)
+            else:
+                self.poll_once()
+            self._gap_sent = False
             tp = self._telemetry_pwm
             if tp is not None and tp[0] > self._answer_t_us:
                 self._telemetry_pwm = None
@@ -234,6 +248,17 @@ class HilBridge:
         msgs = self.conn.poll(timeout_s)
         self._deliver(msgs, None)
         return msgs
+
+    def _wait_gap_reply(self, now_us: int) -> None:
+        """Service the link until the flight software has sent something stamped at or
+        after ``now_us`` (its reply to this period's message), at most
+        :data:`GAP_REPLY_WAIT_S`."""
+        end = time.monotonic() + GAP_REPLY_WAIT_S
+        while True:
+            msgs = self.poll_once(max(0.0, end - time.monotonic()))
+            if any(getattr(m, "time_usec", -1) >= now_us for m in msgs) \
+                    or time.monotonic() >= end:
+                return
 
     # ------------------------------------------------------------------ internals
     def _deliver(self, msgs: list[Any], pending: int | None) -> Any | None:

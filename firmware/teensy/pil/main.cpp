@@ -118,7 +118,10 @@ int main() {
             pass.add(pil::board::ticks() - t0);
             hil_seen = comms.stats().hil_sensor_rx;
             clock.on_hil_time(fsw.last_imu_us());
-            if (hil_seen == 1 || hil_seen - last_report >= kReportEvery) {
+            // the first pass that consumed any HIL_SENSOR reports (a pass can consume
+            // two: with `hil_seen == 1` the first report was then skipped and the next
+            // came at 250 steps, not 251), then every kReportEvery samples
+            if (last_report == 0 || hil_seen - last_report >= kReportEvery) {
                 last_report = hil_seen;
                 report(clock.now_us());
             }
