@@ -113,8 +113,9 @@ class Responder:
         self._next_tof_s = max(self._next_tof_s + 1.0 / self.telemetry_hz, now)
         n = len(self.tof_sent) + 1
         dist = f32(0.001 * n)
-        self.conn.send(self.conn.mav.vtvl_tof_encode(n, dist, 1))
+        # recorded before it is sent: a receiver may check it against tof_sent at once
         self.tof_sent.append((n, dist))
+        self.conn.send(self.conn.mav.vtvl_tof_encode(n, dist, 1))
 
     def _on_command(self, msg: Any) -> None:
         params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6,
