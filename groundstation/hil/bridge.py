@@ -208,9 +208,11 @@ class HilBridge:
         With ``stamp`` None (no IMU sample this period) there is nothing to answer: the
         flight software steps without a sample when the next stamped message shows it
         one late (its IMU-stale failsafe), but HIL_ACTUATOR_CONTROLS only answers
-        HIL_SENSOR. So the link is serviced and the newest PWM the flight software
-        reported in VTVL_ACTUATORS since its last answer, if any, is applied: its pins
-        as telemetry tells them (later, at the telemetry rate, than an answer would).
+        HIL_SENSOR. So the link is serviced (waiting at most :data:`GAP_REPLY_WAIT_S`
+        for the reply to a ToF/GNSS/power message sent this period) and the newest PWM
+        the flight software reported in VTVL_ACTUATORS since its last answer, if any, is
+        applied: its pins as telemetry tells them (later, at the telemetry rate, than an
+        answer would).
         """
         if stamp is None:
             if self._gap_sent:
