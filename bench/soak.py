@@ -39,7 +39,6 @@ from groundstation.link.framing import HEADER_V2, frame_msgid
 from groundstation.link.tlog import index_tlog
 from groundstation.sil.runner import RunOptions, run
 from groundstation.sim import scenarios
-from groundstation.sim.metrics import TRACE_COLUMNS
 from groundstation.sim.scenarios import Event
 from groundstation.vehicle import DEFAULT_VEHICLE
 
@@ -53,7 +52,7 @@ MSG_ID_VTVL_STATE = 42500
 
 def trace_mb(vehicle) -> float:
     """The simulator's flight trace held in this process [MB] (flat doubles)."""
-    return len(vehicle.trace) * sum(TRACE_COLUMNS.values()) * 8 / 1e6
+    return vehicle.trace.nbytes / 1e6
 
 
 def sortie_count(sim_s: float) -> int:

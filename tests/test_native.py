@@ -94,7 +94,6 @@ def test_an_edited_source_runs_as_pure_python_with_a_warning(tmp_path):
     assert len(stale.stderr.strip().splitlines()) == 1
 
 
-
 def _instances_by_type() -> dict[str, int]:
     import collections
     import gc
@@ -112,25 +111,21 @@ def test_the_compiled_hot_loop_keeps_nothing_per_step():
     Fly the SIL vehicle with its ground station over UDP and compare, 8 simulated s
     apart, the live objects of every type and the bytes Python has allocated, less
     the flight trace's growth (the simulator keeps it for the metrics)."""
-    import gc
     import tracemalloc
 
     from groundstation.sil.runner import RunOptions, run
     from groundstation.sim import scenarios
-    from groundstation.sim.metrics import TRACE_COLUMNS
 
     assert native.status == "compiled", native.status
-    row_bytes = 8 * sum(TRACE_COLUMNS.values())
     marks: dict[float, tuple[dict[str, int], int, int]] = {}
     got = []
 
     def on_poll(vehicle, msgs) -> None:
         got.extend(m.get_type() for m in msgs[:1])
         for mark in (2.0, 10.0):
-            if vehicle.t_s >= mark and mark not in marks:
-                counts = _instances_by_type()
-                gc.collect()
-                marks[mark] = (counts, tracemalloc.get_traced_memory()[0], len(vehicle.trace))
+            if vehicle.t_s >= mark and mark not in marks:   # (a collection first)
+                marks[mark] = (_instances_by_type(), tracemalloc.get_traced_memory()[0],
+                               vehicle.trace.nbytes)
 
     tracemalloc.start()
     try:
@@ -138,11 +133,11 @@ def test_the_compiled_hot_loop_keeps_nothing_per_step():
     finally:
         tracemalloc.stop()
     assert len(got) > 100          # the ground station was connected and received
-    (before, mem0, rows0), (after, mem1, rows1) = marks[2.0], marks[10.0]
+    (before, mem0, trace0), (after, mem1, trace1) = marks[2.0], marks[10.0]
     # 8 s is 4000 fast-loop steps and ~8000 frames: a leak of one object a step shows
     # as +4000 objects, one of 200 bytes a frame as +1.6 MB
     grown = {k: after[k] - before.get(k, 0) for k in after if after[k] - before.get(k, 0) > 100}
     assert not grown, grown
-    leaked = (mem1 - mem0) - (rows1 - rows0) * row_bytes
+    leaked = (mem1 - mem0) - (trace1 - trace0)
     assert leaked < 150_000, f"{leaked} bytes kept beyond the flight trace in 8 s"
 

@@ -134,7 +134,7 @@ class AttitudeInfo:
     command: Vec3 = (0.0, 0.0, 0.0)
     # (roll, pitch, yaw). ``tuple[PidInfo, ...]``, not a fixed-length tuple type: mypyc
     # stores a fixed tuple of objects unboxed in the instance, and in this dataclass it
-    # never released the three records (3 leaked per 500 Hz step: ~600 MB a flight hour)
+    # never released the three records (3 a 500 Hz step: 37 MB per 100,000 steps)
     rate: tuple[PidInfo, ...] = field(
         default_factory=lambda: (PidInfo(), PidInfo(), PidInfo()))
     saturation: int = 0          # Saturation.RATE_SETPOINT when a rate setpoint was clamped

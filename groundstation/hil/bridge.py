@@ -192,8 +192,8 @@ class HilBridge:
             st.power_sent += 1
         if not due.imu:
             st.imu_gaps += 1
-            self._gap_sent = due.gnss is not None or due.tof is not None or \
-                due.power is not None
+            self._gap_sent = (due.gnss is not None or due.tof is not None
+                              or due.power is not None)
             return None
         imu = due.imu[-1]
         a, w = imu.accel_m_s2, imu.gyro_rad_s

@@ -45,6 +45,11 @@ class FlightTrace:
     def __len__(self) -> int:
         return len(self._cols["t_s"])
 
+    @property
+    def nbytes(self) -> int:
+        """Bytes the samples hold (8 per number)."""
+        return sum(len(col) for col in self._cols.values()) * 8
+
     def add(self, t_s, q, q_sp, pos_enu_m, vel_enu_m_s, alt_m, alt_sp_m, hold_en_m,
             tvc_saturated, on_ground, tipped_over) -> None:
         c = self._cols
