@@ -55,7 +55,7 @@ from .modes import (
     prearm_failures,
 )
 from .navigation import Navigator
-from .params import ParamTable
+from .params import PARAM_BY_NAME, ParamTable
 from .pid import PidInfo
 from .quat import Q_UP, Quat, Vec3, display_angles, from_display_angles
 from .types import ActuatorPwm, GnssSample, ImuSample, PowerSample, TofSample
@@ -308,8 +308,16 @@ class FlightSoftware:
     def set_param(self, name: str, value) -> tuple[bool, str, float | None]:
         """Set a parameter: (ok, reason, value now held). Refusals keep the old value:
         unknown name, out of range, NaN/inf, or unsafe to change while armed."""
+        d = PARAM_BY_NAME.get(name)
+        old = self.params[name] if d is not None else None
         ok, reason, v = self.params.set(name, value, armed=self.state.armed)
         if ok:
+            if d is not None and d.needs_confirm and v != old:
+                # a direction or geometry change can flip the vehicle: arming waits for a
+                # bench check of the motion (docs/bad-input.md)
+                self.params.set("ACT_CONFIRMED", 0.0)
+                self._event(Severity.WARNING,
+                            f"{name} changed: confirm actuators, then ACT_CONFIRMED 1")
             self._apply_params()
         return ok, reason, v
 

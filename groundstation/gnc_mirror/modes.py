@@ -91,6 +91,8 @@ def prearm_failures(inp: PrearmInputs, p: Mapping[str, float]) -> list[str]:
             out.append(f"battery {inp.battery_v:.2f} V below {p['ARM_BATT_MIN']:.2f} V")
     if checks & ArmCheck.LINK and not inp.link_ok:
         out.append("no ground-station link (heartbeat)")
+    if p["ACT_CONFIRMED"] != 1.0:   # not in ARM_CHECKS: it cannot be switched off
+        out.append("actuators not confirmed: set ACT_CONFIRMED 1")
     return out
 
 

@@ -19,12 +19,23 @@ Default gains are retuned from the paper's; the paper's own set is :data:`PARAM_
 from __future__ import annotations
 
 import math
+import struct
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 
 from groundstation.vehicle import DEFAULT_VEHICLE, VehicleDescription
 
 NAME_MAX_LEN = 16
+_F32 = struct.Struct("<f")
+
+
+def _f32(x: float) -> float:
+    """``x`` rounded to float32, the precision of PARAM_SET and of the firmware's table
+    (beyond float32's range: the infinity of its sign)."""
+    try:
+        return float(_F32.unpack(_F32.pack(x))[0])
+    except OverflowError:
+        return math.copysign(math.inf, x)
 
 
 @dataclass(frozen=True)
@@ -40,6 +51,9 @@ class ParamDef:
     description: str
     type: str = "float"         # "float" or "int" (ints go C-cast in MAVLink's float)
     armed_ok: bool = True       # False: refused while armed (would jump outputs or timing)
+    #: True for a direction or geometry parameter: a change clears ACT_CONFIRMED, and
+    #: arming is refused until the actuators' motion has been confirmed on the bench
+    needs_confirm: bool = False
 
 
 def roll_fan_ff_default(vehicle: VehicleDescription = DEFAULT_VEHICLE) -> float:
@@ -61,9 +75,10 @@ _V = DEFAULT_VEHICLE
 _DEG = math.pi / 180.0
 
 
-def _p(index, name, default, lo, hi, unit, description, type="float", armed_ok=True):
+def _p(index, name, default, lo, hi, unit, description, type="float", armed_ok=True,
+       needs_confirm=False):
     return ParamDef(index, name, float(default), float(lo), float(hi), unit, description,
-                    type, armed_ok)
+                    type, armed_ok, needs_confirm)
 
 
 #: The table. Indices are stable: append new ones, never renumber or reuse.
@@ -107,11 +122,12 @@ PARAM_DEFS: tuple[ParamDef, ...] = (
     _p(50, "TVC_MAX", _V.tvc_limit_deg * _DEG, 1.0 * _DEG, 25.0 * _DEG, "rad",
        "Gimbal limit; normalised command 1 = this much"),
     _p(51, "SERVO_US_DEG", _V.servo_us_per_deg, 2.0, 12.0, "us/deg",
-       "Servo PWM per degree of crank (VEHICLE.md defect 6)", armed_ok=False),
+       "Servo PWM per degree of crank (VEHICLE.md defect 6)", armed_ok=False,
+       needs_confirm=True),
     _p(52, "TVC_P_TRIM_US", 0.0, -100.0, 100.0, "us", "Pitch servo trim", armed_ok=False),
     _p(53, "TVC_Y_TRIM_US", 0.0, -100.0, 100.0, "us", "Yaw servo trim", armed_ok=False),
-    _p(54, "TVC_P_REV", 1, -1, 1, "", "Pitch servo direction (+1/-1)", "int", False),
-    _p(55, "TVC_Y_REV", 1, -1, 1, "", "Yaw servo direction (+1/-1)", "int", False),
+    _p(54, "TVC_P_REV", 1, -1, 1, "", "Pitch servo direction (+1/-1)", "int", False, True),
+    _p(55, "TVC_Y_REV", 1, -1, 1, "", "Yaw servo direction (+1/-1)", "int", False, True),
     _p(56, "SERVO_MIN_US", 1000.0, 800.0, 1500.0, "us", "Servo PWM lower clamp", armed_ok=False),
     _p(57, "SERVO_MAX_US", 2000.0, 1500.0, 2200.0, "us", "Servo PWM upper clamp",
        armed_ok=False),
@@ -208,6 +224,16 @@ PARAM_DEFS: tuple[ParamDef, ...] = (
     _p(151, "LAND_SPEED_LOW", 0.12, 0.05, 2.0, "m/s", "Final-descent rate in LAND"),
     _p(152, "LAND_SPOOL_TIME", 0.0, 0.0, 10.0, "s",
        "After touchdown: main thrust ramped to zero over this time, attitude held (0 = cut)"),
+    # --- the setpoint envelope (gnc_mirror.envelope): what the vehicle accepts --------------
+    _p(160, "SP_TILT_MAX", 20.0 * _DEG, 1.0 * _DEG, 45.0 * _DEG, "rad",
+       "Attitude setpoints tilting further than this from upright are refused"),
+    _p(161, "SP_ALT_MAX", 1.8, 0.1, 40.0, "m",
+       "Altitude setpoints above this are refused (keep it inside the ToF's range)"),
+    _p(162, "SP_POS_MAX", 50.0, 1.0, 1000.0, "m",
+       "East/north setpoints farther than this from the origin are refused"),
+    _p(163, "ACT_CONFIRMED", 1, 0, 1, "",
+       "0 after a direction or geometry parameter changed: arming is refused until the "
+       "actuators' motion was checked on the bench and this is set to 1", "int", False),
 )
 
 PARAM_BY_NAME: dict[str, ParamDef] = {d.name: d for d in PARAM_DEFS}
@@ -299,7 +325,8 @@ def validate_value(d: ParamDef, value) -> tuple[bool, str, float]:
         if v != round(v):
             return (False, f"{d.name}: integer parameter, got {v}", d.default)
         v = float(round(v))
-    if not d.min <= v <= d.max:
+    # compared at the wire's float32 precision, as the firmware does (float32(pi) > pi)
+    if not _f32(d.min) <= _f32(v) <= _f32(d.max):
         return (False, f"{d.name}: {v:g} outside [{d.min:g}, {d.max:g}] {d.unit}".rstrip(),
                 d.default)
     if d.name in ("TVC_P_REV", "TVC_Y_REV") and v == 0.0:

@@ -7,6 +7,9 @@ conventions (``dialects/vtvl.xml`` top comment):
 * COMMAND_LONG -> COMMAND_ACK: arm/disarm (kill = disarm with param2 21196), DO_SET_MODE,
   PREFLIGHT_CALIBRATION, SET_MESSAGE_INTERVAL, MAV_CMD_VTVL_SETPOINT,
   MAV_CMD_VTVL_MIRROR_MODE; a refusal sends its reason as STATUSTEXT *before* the ACK;
+* every command parameter and setpoint field is checked against the input envelope
+  (:mod:`groundstation.gnc_mirror.envelope`) before anything acts on it; refusal texts
+  are rate-limited (:class:`TextLimiter`) so a barrage cannot flood the link;
 * the parameter protocol: PARAM_REQUEST_LIST / READ / SET -> PARAM_VALUE; a refused set
   keeps and echoes the old value, with the reason as STATUSTEXT;
 * VTVL_SETPOINT messages (streamed, not acknowledged);
@@ -19,11 +22,11 @@ straight from them by :meth:`Connection.send_fields`; the rest built through ``c
 
 from __future__ import annotations
 
-import math
 import struct
 from collections.abc import Callable
 from typing import Any
 
+from groundstation.gnc_mirror import envelope
 from groundstation.gnc_mirror.enums import FlightMode, SetpointMask
 from groundstation.gnc_mirror.flight_software import FlightSoftware, Setpoint
 from groundstation.gnc_mirror.params import PARAM_DEFS
@@ -46,6 +49,33 @@ _F32X6 = struct.Struct("<6f")
 def _f32(x: float) -> float:
     """Round to float32, the precision of the wire (so the mirror sees the same input)."""
     return _F32.unpack(_F32.pack(x))[0]
+
+
+class TextLimiter:
+    """Rate limit for refusal texts: a burst of ``burst``, then ``per_s`` a second of
+    vehicle time; what was held back is counted into the next text that goes out."""
+
+    def __init__(self, per_s: float = 2.0, burst: int = 5) -> None:
+        self.per_s = per_s
+        self.burst = float(burst)
+        self._tokens = float(burst)
+        self._last_us = 0
+        self.suppressed = 0
+
+    def allow(self, now_us: int) -> bool:
+        """True when a text may go out now (counts it); False: suppressed (counted)."""
+        self._tokens = min(self.burst,
+                           self._tokens + (now_us - self._last_us) * 1e-6 * self.per_s)
+        self._last_us = now_us
+        if self._tokens >= 1.0:
+            self._tokens -= 1.0
+            return True
+        self.suppressed += 1
+        return False
+
+    def take_suppressed(self) -> int:
+        n, self.suppressed = self.suppressed, 0
+        return n
 
 
 class VehicleProtocol:
@@ -76,7 +106,9 @@ class VehicleProtocol:
         self._wire_index = {d.name: i for i, d in enumerate(self._defs)}
         self._link_enabled = True
         self._text_id = 0
+        self._refusal_texts = TextLimiter()
         self.commands_handled = 0
+        self.inputs_refused = 0
         #: issue 9 hook: the on-board log (groundstation.onboard_log.OnboardLog) or None.
         #: It gets record(msg) for every message produced (before the link decisions),
         #: decorate(msg) for each SYS_STATUS and arm_refusal() before arming.
@@ -152,6 +184,14 @@ class VehicleProtocol:
         for part, text_id, seq in statustext.chunks(text, self._text_id):
             self.send(codec.StatusText(severity, part, text_id, seq))
 
+    def refuse(self, reason: str) -> None:
+        """Report a refused input: a WARNING STATUSTEXT, rate-limited."""
+        self.inputs_refused += 1
+        if not self._refusal_texts.allow(self.now_us()):
+            return
+        held = self._refusal_texts.take_suppressed()
+        self.status(4, reason if not held else f"{reason} (+{held} refusals not shown)")
+
     def flush_events(self) -> list[str]:
         texts = []
         for ev in self.fs.pop_events():
@@ -187,7 +227,7 @@ class VehicleProtocol:
                 self._on_param_set(msg)
         elif name == "VTVL_SETPOINT":
             if msg.target_system == self.conn.system_id:
-                self.fs.set_setpoint(_setpoint_from_msg(msg))
+                self._on_setpoint_message(msg)
         elif name == "SETUP_SIGNING":
             if self._for_us(msg):
                 self._on_setup_signing(msg)
@@ -230,10 +270,16 @@ class VehicleProtocol:
         if handler is None:
             result, reason = m.MAV_RESULT_UNSUPPORTED, f"command {msg.command} unsupported"
         else:
-            result, reason = handler(msg)
+            refusal = envelope.check_command(msg.command, _command_params(msg))
+            if refusal is None:
+                result, reason = handler(msg)
+            else:
+                result = m.MAV_RESULT_UNSUPPORTED if refusal.unsupported \
+                    else m.MAV_RESULT_DENIED
+                reason = f"command {msg.command} refused: {refusal.reason}"
         emitted = self.flush_events()
         if result != m.MAV_RESULT_ACCEPTED and reason and reason not in emitted:
-            self.status(4, reason)  # MAV_SEVERITY_WARNING: the human reason for the refusal
+            self.refuse(reason)  # MAV_SEVERITY_WARNING: the human reason for the refusal
         self.send(self.mav.command_ack_encode(msg.command, result, 0, 0,
                                               msg.get_srcSystem(), msg.get_srcComponent()))
 
@@ -242,7 +288,7 @@ class VehicleProtocol:
         return (m.MAV_RESULT_ACCEPTED if ok else (refused or m.MAV_RESULT_DENIED), reason)
 
     def _cmd_arm_disarm(self, msg: Any) -> tuple[int, str]:
-        if msg.param1 >= 0.5:
+        if msg.param1 == 1.0:
             # issue 9: LOG_REQUIRED refuses arming before the flight software is asked
             refusal = self.onboard_log.arm_refusal() if self.onboard_log is not None else ""
             if refusal and not self.fs.state.armed:
@@ -250,7 +296,7 @@ class VehicleProtocol:
                                     self.module.MAV_RESULT_TEMPORARILY_REJECTED)
             ok, reason = self.fs.arm()
             return self._result(ok, reason, self.module.MAV_RESULT_TEMPORARILY_REJECTED)
-        if int(round(msg.param2)) == FORCE_DISARM_MAGIC:
+        if msg.param2 == FORCE_DISARM_MAGIC:   # NaN (MAVSDK's unused) is a normal disarm
             self.fs.kill("kill commanded by the ground station")
             ok, reason = self.fs.disarm(force=True)
             return self._result(ok, reason)
@@ -264,7 +310,7 @@ class VehicleProtocol:
         return self._result(ok, reason)
 
     def _cmd_calibrate(self, msg: Any) -> tuple[int, str]:
-        gyro, level = int(msg.param1) == 1, int(msg.param5) == 2
+        gyro, level = msg.param1 == 1.0, msg.param5 == 2.0
         ok, reason = self.fs.calibrate(gyro=gyro, level=level)
         return self._result(ok, reason, self.module.MAV_RESULT_TEMPORARILY_REJECTED)
 
@@ -273,18 +319,30 @@ class VehicleProtocol:
         return self._result(ok, reason)
 
     def _cmd_setpoint(self, msg: Any) -> tuple[int, str]:
+        """param1 mask, 2-4 roll/pitch/yaw, 5-6 east/north, 7 altitude or throttle; only
+        the fields the mask selects are read (the others may be NaN)."""
         mask = int(msg.param1)
-        values = (msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
-        if not all(math.isfinite(v) for v in values):
-            return self._result(False, "setpoint refused: non-finite value")
         if mask & SetpointMask.ALTITUDE and mask & SetpointMask.THROTTLE:
             return self._result(False, "setpoint refused: altitude and throttle are exclusive")
         throttle = msg.param7 if mask & SetpointMask.THROTTLE else 0.0
         alt = msg.param7 if mask & SetpointMask.ALTITUDE else 0.0
-        self.fs.set_setpoint(Setpoint.from_display(
-            msg.param2, msg.param3, msg.param4, alt_m=alt, east_m=msg.param5,
-            north_m=msg.param6, throttle=throttle, mask=mask))
+        sp = Setpoint.from_display(msg.param2, msg.param3, msg.param4, alt_m=alt,
+                                   east_m=msg.param5, north_m=msg.param6, throttle=throttle,
+                                   mask=mask)
+        refusal = _check_setpoint(sp, self.fs.params)
+        if refusal is not None:
+            return self._result(False, "setpoint refused: " + refusal.reason)
+        self.fs.set_setpoint(sp)
         return self._result(True, "")
+
+    def _on_setpoint_message(self, msg: Any) -> None:
+        """VTVL_SETPOINT (streamed, not acknowledged): refused with a STATUSTEXT only."""
+        sp = _setpoint_from_msg(msg)
+        refusal = _check_setpoint(sp, self.fs.params)
+        if refusal is not None:
+            self.refuse("setpoint refused: " + refusal.reason)
+            return
+        self.fs.set_setpoint(sp)
 
     def _cmd_mirror_mode(self, msg: Any) -> tuple[int, str]:
         mode = int(msg.param1)
@@ -293,9 +351,10 @@ class VehicleProtocol:
             return self._result(*self.rates.set_interval(imu_id, -1))
         if mode == _MIRROR_LOSSLESS:
             return self._result(*self.rates.set_interval(imu_id, 0))
-        if mode == _MIRROR_DECIMATED and msg.param2 > 0:
-            return self._result(*self.rates.set_interval(imu_id, 1e6 / msg.param2))
-        return self._result(False, "mirror mode: 0 off, 1 lossless, 2 decimated with a rate")
+        refusal = envelope.check_mirror_rate(msg.param2)
+        if refusal is not None:
+            return self._result(False, "mirror mode 2 refused: " + refusal.reason)
+        return self._result(*self.rates.set_interval(imu_id, 1e6 / msg.param2))
 
     # ------------------------------------------------------------------ parameters
     def _send_param(self, name: str) -> None:
@@ -316,13 +375,14 @@ class VehicleProtocol:
         if name in self._wire_index:
             self._send_param(name)
         else:
-            self.status(4, f"unknown parameter {name!r}")
+            self.refuse(f"unknown parameter {name!r}")
 
     def _on_param_set(self, msg: Any) -> None:
         name = _param_name(msg.param_id)
         ok, reason, _ = self.fs.set_param(name, msg.param_value)
+        self.flush_events()   # e.g. a direction change's warning to re-confirm
         if not ok:
-            self.status(4, f"param refused: {reason}")
+            self.refuse(f"param refused: {reason}")
         if name in self._wire_index:
             self._send_param(name)  # echo what is held now: the new value, or the old one
 
@@ -415,6 +475,16 @@ def _param_name(raw: Any) -> str:
     if isinstance(raw, bytes):
         raw = raw.decode("ascii", "replace")
     return raw.split("\x00", 1)[0]
+
+
+def _command_params(msg: Any) -> tuple[float, ...]:
+    return (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6,
+            msg.param7)
+
+
+def _check_setpoint(sp: Setpoint, params: Any) -> envelope.Refusal | None:
+    return envelope.check_setpoint(int(sp.mask), sp.q, sp.roll_rad, sp.pitch_rad, sp.yaw_rad,
+                                   sp.alt_m, sp.east_m, sp.north_m, sp.throttle, params)
 
 
 def _setpoint_from_msg(msg: Any) -> Setpoint:

@@ -2,6 +2,8 @@
 
 #include <cstring>
 
+#include "fmt.h"
+
 namespace vtvl {
 
 static_assert(static_cast<uint8_t>(CommandResult::accepted) == MAV_RESULT_ACCEPTED, "");
@@ -258,8 +260,22 @@ void Comms::handle_setpoint_message(const mavlink_message_t& msg) {
     sp.throttle = m.throttle;
     Reason why;
     if (fsw_.set_setpoint(sp, why) != CommandResult::accepted && !why.empty()) {
-        statustext(MAV_SEVERITY_WARNING, why.text);  // streamed: no ack, only the reason
+        refuse(why.text);  // streamed: no ack, only the reason
     }
+}
+
+void Comms::refuse(const char* reason) {
+    ++stats_.rx_refused;
+    if (!refusal_texts_.allow(now_us_)) return;
+    const uint32_t held = refusal_texts_.take_suppressed();
+    if (held == 0) {
+        statustext(MAV_SEVERITY_WARNING, reason);
+        return;
+    }
+    char text[StatusTextQueue::kTextLen + 1];
+    TextBuilder(text, sizeof(text)).str(reason).str(" (+").integer(held)
+        .str(" refusals not shown)");
+    statustext(MAV_SEVERITY_WARNING, text);
 }
 
 void Comms::flush_statustext() {

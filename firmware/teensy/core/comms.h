@@ -17,6 +17,7 @@
 #include "message_intervals.h"
 #include "signing_record.h"
 #include "statustext_queue.h"
+#include "text_limiter.h"
 #include "storage.h"
 
 namespace vtvl {
@@ -40,6 +41,7 @@ struct CommsStats {
     uint32_t rx_parse_errors = 0;       // bad CRC / framing
     uint32_t rx_rejected_signature = 0; // unsigned or badly signed while signing is on
     uint32_t rx_other_target = 0;       // addressed to another system: ignored
+    uint32_t rx_refused = 0;            // inputs refused (envelope, parameters, commands)
     uint32_t tx_messages = 0;
     uint32_t hil_sensor_rx = 0;
     uint32_t hil_actuator_tx = 0;
@@ -84,6 +86,8 @@ class Comms {
     void on_fast_step(const ImuSample& imu);
 
     void statustext(uint8_t severity, const char* text) { statustext_.push(severity, text); }
+    // A refused input's reason: a WARNING STATUSTEXT, rate-limited (TextLimiter).
+    void refuse(const char* reason);
     bool gcs_seen() const { return gcs_seen_; }
     uint64_t last_gcs_heartbeat_us() const { return last_gcs_heartbeat_us_; }
     bool signing_enabled() const { return signing_.flags != 0; }
@@ -148,6 +152,7 @@ class Comms {
     bool mirror_lossless_ = false;
     MessageIntervals intervals_;
     StatusTextQueue statustext_;
+    TextLimiter refusal_texts_;
     uint16_t text_id_ = 0;  // id of the last chunked STATUSTEXT (never 0)
     CommsStats stats_;
     mavlink_signing_t signing_{};

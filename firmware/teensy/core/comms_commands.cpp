@@ -3,6 +3,7 @@
 #include <cmath>
 
 #include "comms.h"
+#include "envelope.h"
 #include "fmt.h"
 
 namespace vtvl {
@@ -30,13 +31,22 @@ void Comms::handle_command_long(const mavlink_message_t& msg) {
     Reason why;
     const CommandResult result = run_command(cmd, why);
     if (!why.empty()) {
-        statustext(result == CommandResult::accepted ? MAV_SEVERITY_INFO : MAV_SEVERITY_WARNING,
-                   why.text);
+        if (result == CommandResult::accepted) {
+            statustext(MAV_SEVERITY_INFO, why.text);
+        } else {
+            refuse(why.text);
+        }
     }
     send_ack(cmd.command, result, msg.sysid, msg.compid);
 }
 
 CommandResult Comms::run_command(const mavlink_command_long_t& c, Reason& why) {
+    // The input envelope first: nothing below sees a value outside it (envelope.h).
+    const float params[7] = {c.param1, c.param2, c.param3, c.param4, c.param5, c.param6,
+                             c.param7};
+    const envelope::Verdict verdict = envelope::check_command(c.command, params, why);
+    if (verdict == envelope::Verdict::unsupported) return CommandResult::unsupported;
+    if (verdict == envelope::Verdict::denied) return CommandResult::denied;
     switch (c.command) {
         case MAV_CMD_COMPONENT_ARM_DISARM:
             if (c.param1 == 1.0f) {
@@ -73,6 +83,10 @@ CommandResult Comms::run_command(const mavlink_command_long_t& c, Reason& why) {
         case MAV_CMD_VTVL_SETPOINT: {
             Setpoint sp;
             sp.mask = static_cast<uint16_t>(c.param1);
+            if ((sp.mask & VTVL_SETPOINT_MASK_THROTTLE) && (sp.mask & VTVL_SETPOINT_MASK_ALTITUDE)) {
+                why.set("setpoint refused: altitude and throttle are exclusive");
+                return CommandResult::denied;
+            }
             sp.roll = c.param2;
             sp.pitch = c.param3;
             sp.yaw = c.param4;
@@ -119,7 +133,10 @@ CommandResult Comms::run_command(const mavlink_command_long_t& c, Reason& why) {
             } else if (mode == 1) {
                 mirror_lossless_ = true;  // every fast-loop step, see on_fast_step()
                 intervals_.set(MAVLINK_MSG_ID_HIGHRES_IMU, MessageIntervals::kDisabled, now_us_);
-            } else if (mode == 2 && c.param2 > 0.0f && std::isfinite(c.param2)) {
+            } else if (mode == 2) {
+                if (envelope::check_mirror_rate(c.param2, why) != envelope::Verdict::accepted) {
+                    return CommandResult::denied;
+                }
                 mirror_lossless_ = false;
                 intervals_.set(MAVLINK_MSG_ID_HIGHRES_IMU,
                                static_cast<int32_t>(1e6f / c.param2), now_us_);

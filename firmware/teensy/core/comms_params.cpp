@@ -52,7 +52,7 @@ void Comms::handle_param_request_read(const mavlink_message_t& msg) {
         char text[51];
         TextBuilder(text, sizeof(text)).str("param ").str(index < 0 ? name : "index", 16)
             .str(": unknown");
-        statustext(MAV_SEVERITY_WARNING, text);
+        refuse(text);
         return;
     }
     send_param_value(static_cast<uint16_t>(index));
@@ -71,13 +71,13 @@ void Comms::handle_param_set(const mavlink_message_t& msg) {
     if (index < 0) {
         char text[51];
         TextBuilder(text, sizeof(text)).str("param ").str(name, 16).str(": unknown, not set");
-        statustext(MAV_SEVERITY_WARNING, text);
+        refuse(text);
         return;
     }
     // Integers arrive C-cast into the float (dialect convention): the value is the value.
     Reason why;
     if (!fsw_.set_param(static_cast<uint16_t>(index), s.param_value, why)) {
-        statustext(MAV_SEVERITY_WARNING, why.empty() ? "param set refused" : why.text);
+        refuse(why.empty() ? "param set refused" : why.text);
     }
     send_param_value(static_cast<uint16_t>(index));  // the value now in force
 }

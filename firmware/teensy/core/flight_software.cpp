@@ -126,7 +126,18 @@ void FlightSoftware::estimator_gains() {
 }
 
 bool FlightSoftware::set_param(uint16_t index, float value, Reason& why) {
+    const float old = index < params_.count() ? params_.value(index) : 0.0f;
     if (!params_.set(index, value, state.armed, why)) return false;
+    if (params_.def(index).needs_confirm && params_.value(index) != old) {
+        // a direction or geometry change can flip the vehicle: arming waits for a bench
+        // check of the motion (docs/bad-input.md)
+        Reason ignored;
+        params_.set(params::ACT_CONFIRMED, 0.0f, false, ignored);
+        char text[64];
+        TextBuilder(text, sizeof(text)).str(params_.def(index).name, 16)
+            .str(" changed: confirm actuators, then ACT_CONFIRMED 1");
+        event(kWarning, text);
+    }
     apply_params();
     return true;
 }

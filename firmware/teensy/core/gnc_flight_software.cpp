@@ -3,6 +3,8 @@
 #include <cmath>
 #include <cstring>
 
+#include "envelope.h"
+#include "fmt.h"
 #include "mavlink_config.h"
 #include "vtvl_params.h"
 
@@ -87,17 +89,12 @@ CommandResult GncFlightSoftware::calibrate(bool gyro_bias, bool level, Reason& w
 }
 
 CommandResult GncFlightSoftware::set_setpoint(const Setpoint& sp, Reason& why) {
-    // The mirror ignores non-finite fields one by one; a non-finite attitude would be
-    // taken whole, so it is refused here.
-    if ((sp.mask & gnc::kSpAttitudeQuat) &&
-        !(std::isfinite(sp.q[0]) && std::isfinite(sp.q[1]) && std::isfinite(sp.q[2]) &&
-          std::isfinite(sp.q[3]))) {
-        why.set("setpoint refused: NaN/inf attitude");
-        return CommandResult::denied;
-    }
-    if ((sp.mask & gnc::kSpAttitudeEuler) && !(sp.mask & gnc::kSpAttitudeQuat) &&
-        !(std::isfinite(sp.roll) && std::isfinite(sp.pitch) && std::isfinite(sp.yaw))) {
-        why.set("setpoint refused: NaN/inf attitude");
+    // The input envelope (envelope.h): the same checks as the Python vehicle's protocol.
+    Reason refusal;
+    if (envelope::check_setpoint(sp, fs_.params(), refusal) != envelope::Verdict::accepted) {
+        char text[kStatusTextMax + 1];
+        TextBuilder(text, sizeof(text)).str("setpoint refused: ").str(refusal.text);
+        why.set(text);
         return CommandResult::denied;
     }
     gnc::Setpoint g;

@@ -71,6 +71,9 @@ int prearm_failures(const PrearmInputs& inp, const ParamStore& p, char* out, siz
     if ((checks & kArmLink) && !inp.link_ok) {
         append(out, out_len, n, "no ground-station link (heartbeat)");
     }
+    if (p.value(ACT_CONFIRMED) != 1.0f) {  // not in ARM_CHECKS: it cannot be switched off
+        append(out, out_len, n, "actuators not confirmed: set ACT_CONFIRMED 1");
+    }
     return n;
 }
 

@@ -29,6 +29,7 @@ struct ParamDef {
     float max_value;
     bool locked_when_armed;    // changing it in flight is unsafe: refused while armed
     bool forbid_zero;          // 0 is inside [min, max] but not a valid value (e.g. +-1)
+    bool needs_confirm;        // direction/geometry: a change clears ACT_CONFIRMED
     const char* unit;
 };
 

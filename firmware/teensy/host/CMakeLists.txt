@@ -41,7 +41,9 @@ add_custom_command(
   OUTPUT "${GEN_PARAMS}"
   COMMAND "${VTVL_PYTHON}" "${FW_DIR}/tools/gen_params.py" --out "${VTVL_GENERATED_DIR}"
   COMMAND "${CMAKE_COMMAND}" -E touch "${GEN_PARAMS}"
+  BYPRODUCTS "${VTVL_GENERATED_DIR}/vtvl_envelope.h"
   DEPENDS "${FW_DIR}/tools/gen_params.py" "${REPO_DIR}/groundstation/gnc_mirror/params.py"
+          "${REPO_DIR}/groundstation/gnc_mirror/envelope.py"
           "${REPO_DIR}/groundstation/vehicle.py"
   WORKING_DIRECTORY "${REPO_DIR}"
   COMMENT "gen_params: gnc_mirror/params.py -> vtvl_params.h")

@@ -46,8 +46,8 @@ struct RamStorage : vtvl::Storage {
 };
 
 inline const vtvl::ParamDef kTable[] = {
-    {"GAIN_P", 1, vtvl::ParamType::real32, 1.0f, 0.0f, 5.0f, false, false, "1/s"},
-    {"LOOP_DIV", 5, vtvl::ParamType::int32, 2.0f, 1.0f, 10.0f, true, false, ""},
+    {"GAIN_P", 1, vtvl::ParamType::real32, 1.0f, 0.0f, 5.0f, false, false, false, "1/s"},
+    {"LOOP_DIV", 5, vtvl::ParamType::int32, 2.0f, 1.0f, 10.0f, true, false, false, ""},
 };
 
 struct TestFsw : vtvl::FlightSoftwareApi {

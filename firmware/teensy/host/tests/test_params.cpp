@@ -9,9 +9,9 @@ using namespace vtvl;
 
 namespace {
 const ParamDef kTable[] = {
-    {"GAIN_P", 1, ParamType::real32, 1.0f, 0.0f, 5.0f, false, false, "1/s"},
-    {"SERVO_REV", 2, ParamType::int32, 1.0f, -1.0f, 1.0f, true, true, ""},
-    {"LOOP_DIV", 5, ParamType::int32, 2.0f, 1.0f, 10.0f, true, false, ""},
+    {"GAIN_P", 1, ParamType::real32, 1.0f, 0.0f, 5.0f, false, false, false, "1/s"},
+    {"SERVO_REV", 2, ParamType::int32, 1.0f, -1.0f, 1.0f, true, true, false, ""},
+    {"LOOP_DIV", 5, ParamType::int32, 2.0f, 1.0f, 10.0f, true, false, false, ""},
 };
 }  // namespace
 
