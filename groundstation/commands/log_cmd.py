@@ -38,14 +38,20 @@ def log_summary(path: str, gap_s: float = GAP_S) -> dict[str, Any]:
     Raises ``TlogError`` when the file is missing, unreadable or holds no record.
     """
     from groundstation import dialect
-    from groundstation.link.tlog import index_tlog
+    from groundstation.link.tlog import index_tlog, outlier_detail, stamp_outliers
 
     idx = index_tlog(path, warn=False, verify=True)
     names = {i: cls.msgname for i, cls in dialect.load().mavlink_map.items()}
     ids, counts = np.unique(idx.msg_id, return_counts=True)
     messages = sorted(((names[int(i)], int(c)) for i, c in zip(ids, counts, strict=True)),
                       key=lambda kv: (-kv[1], kv[0]))
-    t = idx.time_us
+    # damaged stamps (year 3000, a wrapped 2**63) are reported, not taken as the span
+    stamps = idx.time_us.view(np.uint64)
+    bad = stamp_outliers(stamps)
+    t = idx.time_us[~bad]
+    stamp_warnings = [] if not bad.any() else [outlier_detail(
+        int(bad.sum()), "record", float(stamps[np.flatnonzero(bad)[0]]))
+        + "; left out of the time range"]
     gaps = []
     if len(t) > 1:
         dt = np.diff(t)
@@ -71,7 +77,8 @@ def log_summary(path: str, gap_s: float = GAP_S) -> dict[str, Any]:
         "corrupt_bytes": sum(i.skipped_bytes for i in summary.issues if i.kind == "corrupt"),
         "truncated": summary.truncated,
         "non_monotonic": summary.non_monotonic,
-        "warnings": [str(i) for i in summary.issues],
+        "outlier_stamps": int(bad.sum()),
+        "warnings": [str(i) for i in summary.issues] + stamp_warnings,
     }
 
 
@@ -210,7 +217,7 @@ def download_command(
     Example: vtvl log download 3 -o flight3.tlog --connect udpout:127.0.0.1:14560
     """
     from groundstation.commands.vehicle_link import vehicle_connection
-    from groundstation.link.log_download import LogDownloadError, parse_which
+    from groundstation.link.log_download import LogDownloadError, LogRefused, parse_which
 
     try:
         _id, name = parse_which(which)
@@ -237,6 +244,8 @@ def download_command(
             if bar is not None:
                 bar.start()
             res = dl.download(which, out, progress=progress, resume=not no_resume)
+        except LogRefused as exc:       # the vehicle answered no (an FTP NAK): its reason
+            fail(str(exc), EXIT_REFUSED)
         except LogDownloadError as exc:
             code = EXIT_USAGE if str(exc).startswith("no log ") else EXIT_TIMEOUT
             fail(str(exc), code)
@@ -315,13 +324,15 @@ def merge_command(
 
     Example: vtvl log merge 00003.tlog runs/flight.tlog -o merged.tlog
     """
-    from groundstation.link.tlog import TlogError
-    from groundstation.link.tlog_merge import MergeError, merge
+    from groundstation.link.tlog import TlogError, regular_file_problem
+    from groundstation.link.tlog_merge import MergeError, check_output, merge
 
     for f in (onboard, ground):
-        if not Path(f).is_file():
-            fail(f"cannot read {f}: {'is a directory' if Path(f).is_dir() else 'no such file'}")
+        problem = regular_file_problem(f)
+        if problem is not None:
+            fail(f"cannot read {f}: {problem}")
     try:
+        check_output(output, onboard, ground)
         rep = merge(onboard, ground, output)
     except (TlogError, MergeError) as exc:
         fail(str(exc))

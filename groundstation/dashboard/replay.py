@@ -42,7 +42,14 @@ from groundstation.dashboard import channels as ch
 from groundstation.dashboard import geometry as geo
 from groundstation.dashboard import paths as P
 from groundstation.dashboard.wire import MessageColumns, TlogColumns
-from groundstation.link.tlog import TlogWarning, index_tlog
+from groundstation.link.tlog import (
+    TlogIndex,
+    TlogWarning,
+    clamp_stamps,
+    index_tlog,
+    outlier_detail,
+    stamp_outliers,
+)
 from groundstation.vehicle import DEFAULT_VEHICLE, VehicleDescription
 
 Progress = Callable[[str, float], None]
@@ -114,6 +121,30 @@ def _nan_where(values: np.ndarray, bad: np.ndarray, scale: float = 1.0) -> np.nd
     return out
 
 
+@dataclass
+class _CheckedColumns(TlogColumns):
+    """:class:`TlogColumns` without the rows whose own stamp (``time_usec`` or
+    ``time_boot_ms``) is damage (:func:`~groundstation.link.tlog.stamp_outliers`): such a
+    row has no place on the vehicle timeline. ``stamp_warnings`` says what was dropped."""
+
+    stamp_warnings: list[str] = field(default_factory=list)
+
+    def _decode(self, msg_id: int) -> MessageColumns | None:
+        mc = super()._decode(msg_id)
+        if mc is None or msg_id not in TIME_FIELDS:
+            return mc
+        name, scale = TIME_FIELDS[msg_id]
+        stamp_us = mc.fields[name].astype(np.float64) * (scale * 1e6)
+        bad = stamp_outliers(stamp_us)
+        n_bad = int(bad.sum())
+        if not n_bad:
+            return mc
+        example = float(stamp_us[np.flatnonzero(bad)[0]])
+        self.stamp_warnings.append(
+            f"{outlier_detail(n_bad, mc.name + ' ' + name, example)}; row(s) dropped")
+        return mc.select(~bad) if n_bad < len(mc) else None
+
+
 class _Replay:
     """One replay: decoded columns, clocks, and the logging tasks built from them."""
 
@@ -125,8 +156,9 @@ class _Replay:
             warnings.simplefilter("always", TlogWarning)
             self.index = index_tlog(self.path, warn=True)
         self.summary.warnings += [str(w.message) for w in caught]
+        self.index = self._clamp_receive_stamps(self.index)
         self.module = dialect.load()
-        self.cols = TlogColumns(self.index, self.module)
+        self.cols = _CheckedColumns(self.index, self.module)
         self.present = self.cols.ids_present()
         self.summary.records = len(self.index)
         if len(self.index):
@@ -141,6 +173,19 @@ class _Replay:
                                Callable[[rr.RecordingStream, np.ndarray], int]]] = []
         self.servo_channels: list[int] | None = None
         self.notes: list[tuple[str, str]] = []
+
+    def _clamp_receive_stamps(self, index: TlogIndex) -> TlogIndex:
+        """Damaged tlog stamps (year 3000, a wrapped 2**63) moved to the record before
+        them, with a warning: the frames stay, the time axis keeps the log's span."""
+        bad = stamp_outliers(index.time_us.view(np.uint64))
+        n_bad = int(bad.sum())
+        if not n_bad:
+            return index
+        example = float(index.time_us.view(np.uint64)[np.flatnonzero(bad)[0]])
+        self.summary.warnings.append(
+            f"{self.path.name}: {outlier_detail(n_bad, 'record', example)}; placed at the "
+            "record before")
+        return index.with_times(clamp_stamps(index.time_us, bad))
 
     # -- who is the vehicle, and its clock ---------------------------------------------------
     def _pick_vehicle(self) -> None:
@@ -510,7 +555,10 @@ class _Replay:
                 rec, P.LOG_COMMANDS, tk, list(tx[m]), list(lv[m])))
 
     def _link(self, bin_s: float = 1.0) -> None:
-        """Rate, sequence loss and latency of the vehicle's stream, per ``bin_s``."""
+        """Rate, sequence loss and latency of the vehicle's stream, per ``bin_s``.
+
+        Only the bins that hold a record exist (a log with a day's gap, or a ground clock
+        that jumped by years, costs no more than one without)."""
         c = self.cols
         if self.vehicle_key is None or not len(self.index):
             return
@@ -521,36 +569,55 @@ class _Replay:
         if len(recv) < 2:
             return
         t0 = int(recv.min())
-        b = ((recv - t0) // int(bin_s * 1e6)).astype(np.int64)
-        nb = int(b.max()) + 1
+        bin_us = int(bin_s * 1e6)
+        occupied, b = np.unique((recv - t0) // bin_us, return_inverse=True)
+        nb = len(occupied)
         count = np.bincount(b, minlength=nb).astype(np.float64)
         gap = (np.diff(seq) - 1) % 256
         lost = np.bincount(b[1:], weights=gap, minlength=nb)
         loss_pct = 100.0 * lost / np.maximum(lost + count, 1)
-        latency = np.full(nb, np.nan)
-        if self.ref_id is not None:
-            ref = self.vehicle_rows(c.get(self.ref_id))
-            if ref is not None and len(ref):
-                off = ref.receive_us * 1e-6 - self._raw_vehicle_s(self.ref_id, ref)
-                rel_ms = (off - off.min()) * 1e3
-                rb = ((ref.receive_us - t0) // int(bin_s * 1e6)).astype(np.int64)
-                rb = np.clip(rb, 0, nb - 1)
-                order = np.argsort(rb, kind="stable")
-                rb_s, rel_s = rb[order], rel_ms[order]
-                starts = np.searchsorted(rb_s, np.arange(nb))
-                ends = np.searchsorted(rb_s, np.arange(nb), side="right")
-                for k in np.flatnonzero(ends > starts).tolist():
-                    latency[k] = float(np.median(rel_s[starts[k]:ends[k]]))
-        occupied = count > 0
-        centre_us = t0 + (np.arange(nb) + 0.5) * bin_s * 1e6
+        latency = self._latency_per_bin(t0, bin_us, occupied)
+        centre_us = t0 + (occupied + 0.5) * bin_us
         t = ch.Times(self.clock.vehicle_s(centre_us.astype(np.int64)), centre_us * 1e-6)
         rate = count / bin_s
-        self.add("link", t.select(occupied), lambda rec, tk, m: ch.log_link(
-            rec, tk, rate_hz=rate[occupied][m], loss_pct=loss_pct[occupied][m],
-            latency_ms=latency[occupied][m]))
+        self.add("link", t, lambda rec, tk, m: ch.log_link(
+            rec, tk, rate_hz=rate[m], loss_pct=loss_pct[m], latency_ms=latency[m]))
         if self.ref_id is not None:
             self.notes.append(("INFO", "link latency is relative to the fastest delivery in "
                                "the log (the vehicle and ground clocks are not synchronised)"))
+
+    def _latency_per_bin(self, t0: int, bin_us: int, occupied: np.ndarray) -> np.ndarray:
+        """Median latency [ms] (relative to the fastest delivery) of the reference
+        message in each occupied bin; NaN where it has none."""
+        latency = np.full(len(occupied), np.nan)
+        if self.ref_id is None:
+            return latency
+        ref = self.vehicle_rows(self.cols.get(self.ref_id))
+        if ref is None or not len(ref):
+            return latency
+        off = ref.receive_us * 1e-6 - self._raw_vehicle_s(self.ref_id, ref)
+        rel_ms = (off - off.min()) * 1e3
+        rb = (ref.receive_us - t0) // bin_us
+        k = np.searchsorted(occupied, rb)
+        inside = (k < len(occupied)) & (occupied[np.minimum(k, len(occupied) - 1)] == rb)
+        k, rel_ms = k[inside], rel_ms[inside]
+        order = np.argsort(k, kind="stable")
+        k_s, rel_s = k[order], rel_ms[order]
+        starts = np.searchsorted(k_s, np.arange(len(occupied)))
+        ends = np.searchsorted(k_s, np.arange(len(occupied)), side="right")
+        for j in np.flatnonzero(ends > starts).tolist():
+            latency[j] = float(np.median(rel_s[starts[j]:ends[j]]))
+        return latency
+
+
+#: A stretch of log time [s] with no data longer than this is paced as this long.
+MAX_PACED_GAP_S = 5.0
+
+
+def _chunk_numbers(tasks: list, t_first: float, chunk_s: float) -> list[np.ndarray]:
+    """For each task, the ``chunk_s`` slice from ``t_first`` each of its rows is in."""
+    return [np.floor((np.asarray(t, dtype=np.float64) - t_first) / chunk_s).astype(np.int64)
+            for _n, t, _f in tasks]
 
 
 def replay_tlog(path: str | Path, rec: rr.RecordingStream, *, speed: float | None = None,
@@ -594,6 +661,7 @@ def replay_tlog(path: str | Path, rec: rr.RecordingStream, *, speed: float | Non
         report("mirror", 0.15)
         r.summary.mirror = mirror_check.add_mirror_tasks(
             r, progress=lambda f: report("mirror", 0.15 + 0.45 * f))
+    r.summary.warnings += [f"{Path(path).name}: {w}" for w in r.cols.stamp_warnings]
     if send_layout:
         bp.send_blueprint(rec)
         bp.log_static(rec, vehicle, servo_channels=r.servo_channels)
@@ -616,15 +684,20 @@ def replay_tlog(path: str | Path, rec: rr.RecordingStream, *, speed: float | Non
     else:
         if speed <= 0:
             raise ValueError("speed must be positive")
-        t_last = max((float(np.max(t)) for _n, t, _f in r.tasks if len(t)), default=t_first)
-        edges = np.arange(t_first, t_last + chunk_s, chunk_s)
+        # only the slices that hold rows: a log's gaps and span cost nothing
+        chunk_of = _chunk_numbers(r.tasks, t_first, chunk_s)
+        chunks = np.unique(np.concatenate(chunk_of + [np.zeros(1, dtype=np.int64)]))
         wall0 = time.monotonic()
-        for k, a in enumerate(edges.tolist()):
-            b = a + chunk_s
-            for _name, t, fn in r.tasks:
-                rows += fn(rec, (t >= a) & (t < b))
-            report("replaying", base + (1.0 - base) * (k + 1) / len(edges))
-            delay = wall0 + (b - t_first) / speed - time.monotonic()
+        skipped_s = 0.0    # log time of the long empty stretches left out of the pacing
+        prev_end_s = 0.0
+        for k, c in enumerate(chunks.tolist()):
+            end_s = (c + 1) * chunk_s          # since t_first
+            skipped_s += max(0.0, c * chunk_s - prev_end_s - MAX_PACED_GAP_S)
+            prev_end_s = end_s
+            for (_name, _t, fn), kt in zip(r.tasks, chunk_of, strict=True):
+                rows += fn(rec, kt == c)
+            report("replaying", base + (1.0 - base) * (k + 1) / len(chunks))
+            delay = wall0 + (end_s - skipped_s) / speed - time.monotonic()
             if delay > 0:
                 time.sleep(delay)
     r.summary.rows_logged = rows

@@ -21,13 +21,15 @@ timestamps are reported; every problem becomes a :class:`TlogIssue` (and a Pytho
 from __future__ import annotations
 
 import atexit
+import errno
 import os
+import stat
 import struct
 import threading
 import time
 import warnings
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -365,12 +367,44 @@ def _mav_error(mav: Any) -> type[Exception]:
     return err if isinstance(err, type) else Exception
 
 
+def regular_file_problem(path: str | os.PathLike[str]) -> str | None:
+    """Why ``path`` cannot be read as a log file, or None when it is a regular file.
+
+    A directory, a device (``/dev/zero`` never ends), a FIFO or socket (a read blocks
+    until a writer comes) is refused before any byte is read.
+    """
+    try:
+        mode = os.stat(path).st_mode
+    except OSError as exc:
+        return exc.strerror or str(exc)
+    if stat.S_ISREG(mode):
+        return None
+    if stat.S_ISDIR(mode):
+        return "is a directory"
+    if stat.S_ISFIFO(mode):
+        return "is a FIFO, not a regular file"
+    if stat.S_ISCHR(mode) or stat.S_ISBLK(mode):
+        return "is a device, not a regular file"
+    return "is not a regular file"
+
+
+def read_regular_file(path: str | os.PathLike[str]) -> bytes:
+    """The bytes of a regular file; ``OSError`` (with a one-line ``strerror``) for
+    anything else, including a file too large for memory."""
+    problem = regular_file_problem(path)
+    if problem is not None:
+        raise OSError(errno.EINVAL, problem, str(path))
+    try:
+        with open(path, "rb") as fh:
+            return fh.read()
+    except MemoryError:
+        raise OSError(errno.ENOMEM, "too large to read into memory", str(path)) from None
+
+
 def _read(path: str | os.PathLike[str]) -> bytes:
     p = Path(path)
     try:
-        if p.is_dir():
-            raise TlogError(f"cannot read {p}: is a directory")
-        return p.read_bytes()
+        return read_regular_file(p)
     except OSError as exc:
         raise TlogError(f"cannot read {p}: {exc.strerror or exc}") from None
 
@@ -452,6 +486,10 @@ class TlogIndex:
     def __len__(self) -> int:
         return len(self.time_us)
 
+    def with_times(self, time_us: np.ndarray) -> TlogIndex:
+        """The same index with other stamps (e.g. :func:`clamp_stamps` applied)."""
+        return replace(self, time_us=np.asarray(time_us, dtype=np.int64))
+
     def frame(self, i: int) -> bytes:
         o = int(self.frame_offset[i])
         return self.data[o:o + int(self.frame_len[i])]
@@ -503,3 +541,78 @@ def index_tlog(path: str | os.PathLike[str], *, warn: bool = True,
     times = np.array(ts_l, dtype=np.uint64).view(np.int64)
     return TlogIndex(data, times, np.array(off_l, dtype=np.int64),
                      np.array(len_l, dtype=np.int32), np.array(id_l, dtype=np.int32), summary)
+
+
+# --- stamps that cannot be right -----------------------------------------------------------
+#: The latest stamp a time axis can hold [us]: nanoseconds since 1970 in an int64, as
+#: the dashboard's timelines store them (2262-04-11). Later stamps, and the negative
+#: values a damaged unsigned stamp above 2**63 becomes, are damage.
+MAX_STAMP_US = (2**63 - 1) // 1000
+#: Stamps more than this [us] apart with none between them split a log into stretches.
+OUTLIER_GAP_US = 3_600_000_000
+#: A stretch of at most this many records, cut off by OUTLIER_GAP_US from a stretch at
+#: least OUTLIER_BULK_RATIO times larger, is damaged stamps (a running link records a
+#: heartbeat a second, so a real session leaves more behind than a few records).
+OUTLIER_MAX_RECORDS = 3
+OUTLIER_BULK_RATIO = 10
+
+
+def stamp_outliers(time_us: np.ndarray) -> np.ndarray:
+    """Which of ``time_us`` (any numeric array, microseconds) are damaged stamps.
+
+    An outlier is a stamp that is not finite, negative or past :data:`MAX_STAMP_US`, or
+    an island (:func:`island_outliers`) among the others.
+    """
+    t = np.asarray(time_us, dtype=np.float64).reshape(-1)
+    bad = ~(np.isfinite(t) & (t >= 0) & (t <= MAX_STAMP_US))
+    ok = np.flatnonzero(~bad)
+    bad[ok[island_outliers(t[ok])]] = True
+    return bad
+
+
+def island_outliers(values_us: np.ndarray) -> np.ndarray:
+    """Which of ``values_us`` (finite, microseconds) lie on an island: at most
+    :data:`OUTLIER_MAX_RECORDS` values further than :data:`OUTLIER_GAP_US` from every
+    other value, beside a stretch at least :data:`OUTLIER_BULK_RATIO` times larger.
+
+    Works on a sorted copy (n log n in the number of values); nothing is sized by the
+    values' range.
+    """
+    v = np.asarray(values_us, dtype=np.float64).reshape(-1)
+    bad = np.zeros(len(v), dtype=bool)
+    if len(v) <= OUTLIER_MAX_RECORDS:
+        return bad
+    order = np.argsort(v, kind="stable")
+    stretch = np.concatenate([[0], np.cumsum(np.diff(v[order]) > OUTLIER_GAP_US)])
+    sizes = np.bincount(stretch)       # one entry per stretch: at most one per value
+    island = (sizes <= OUTLIER_MAX_RECORDS) & (sizes * OUTLIER_BULK_RATIO <= sizes.max())
+    bad[order[island[stretch]]] = True
+    return bad
+
+
+def clamp_stamps(time_us: np.ndarray, bad: np.ndarray) -> np.ndarray:
+    """``time_us`` (int64) with each stamp flagged in ``bad`` replaced by the last good
+    stamp before it in log order (the first good one for leading damage; 0 if none)."""
+    t = np.asarray(time_us).astype(np.int64, copy=True)
+    bad = np.asarray(bad, dtype=bool)
+    if not bad.any():
+        return t
+    good = np.flatnonzero(~bad)
+    if len(good) == 0:
+        t[:] = 0
+        return t
+    last = np.maximum.accumulate(np.where(bad, -1, np.arange(len(t))))
+    last[last < 0] = good[0]
+    return t[last]
+
+
+def outlier_detail(count: int, what: str, example_us: float) -> str:
+    """One warning line for ``count`` damaged stamps of ``what`` (e.g. 'record')."""
+    if not np.isfinite(example_us):
+        shown = "not a number"
+    elif 0 <= example_us <= MAX_STAMP_US:
+        shown = f"{example_us / 1e6:.0f} s"
+    else:
+        shown = f"{example_us:.4g} us"
+    return (f"{count} {what} stamp(s) far outside the rest of the log (e.g. {shown}): "
+            "taken for damage")

@@ -36,11 +36,18 @@ import numpy as np
 from groundstation import dialect
 from groundstation.link.errors import LinkError
 from groundstation.link.framing import STX_V1, STX_V2, frame_msgid
-from groundstation.link.tlog import TlogReader
+from groundstation.link.tlog import (
+    TlogReader,
+    clamp_stamps,
+    island_outliers,
+    outlier_detail,
+    stamp_outliers,
+)
 
 BIN_US = 10_000_000
 SPAN_MARGIN_US = 200_000
 _TS = struct.Struct(">Q")
+_MAX_U64 = 2**64 - 1
 
 
 class MergeError(LinkError):
@@ -117,10 +124,59 @@ def fit_clock(samples: list[tuple[int, int]], method: str) -> ClockFit:
     return ClockFit(method, float(icpt), float(slope * 1e6), len(samples), len(mins_t))
 
 
+def check_output(out: str | os.PathLike[str], *inputs: str | os.PathLike[str]) -> None:
+    """Raise MergeError when ``out`` is a directory or the same file as an input (also
+    through a symlink, a hard link or another spelling): writing it would destroy it."""
+    o = Path(out)
+    if o.is_dir():
+        raise MergeError(f"cannot write {out}: is a directory")
+    for src in inputs:
+        same = os.path.realpath(o) == os.path.realpath(src)
+        try:
+            same = same or (o.exists() and os.path.samefile(o, src))
+        except OSError:
+            pass
+        if same:
+            raise MergeError(f"the output {out} is the input {src}: it would be overwritten; "
+                             "choose another -o")
+
+
+def _restamp_outliers(recs: list[tuple[int, bytes, Any]], name: str, warnings: list[str]
+                      ) -> tuple[list[tuple[int, bytes, Any]], np.ndarray]:
+    """Records whose stamp is damage (:func:`stamp_outliers`) moved to the stamp of
+    the record before them (kept, with a warning), so one bad stamp cannot stretch or
+    reorder the merged log. Returns the records and which were moved."""
+    stamps = np.array([t for t, _f, _m in recs], dtype=np.uint64)
+    bad = stamp_outliers(stamps)
+    if not bad.any():
+        return recs, bad
+    warnings.append(f"{name}: {outlier_detail(int(bad.sum()), 'record', float(stamps[bad][0]))}"
+                    "; placed at the record before")
+    fixed = clamp_stamps(stamps.view(np.int64), bad).tolist()
+    return [(t, f, m) for t, (_t, f, m) in zip(fixed, recs, strict=True)], bad
+
+
+def _robust_samples(samples: list[tuple[int, int]], what: str,
+                    warnings: list[str]) -> list[tuple[int, int]]:
+    """Clock samples (vehicle time, offset) without those whose vehicle time or offset
+    is damage: one message stamped in year 3000 must not move the whole clock."""
+    if not samples:
+        return samples
+    a = np.array(samples, dtype=np.float64)
+    bad = stamp_outliers(a[:, 0]) | island_outliers(a[:, 1])
+    if bad.any():
+        warnings.append(f"{int(bad.sum())} {what} clock sample(s) with a damaged stamp "
+                        "ignored")
+    return [s for s, b in zip(samples, bad.tolist(), strict=True) if not b]
+
+
 def merge(onboard: str | os.PathLike[str], ground: str | os.PathLike[str],
           out: str | os.PathLike[str]) -> MergeReport:
     """Write the merged log to ``out``; see the module docstring. Raises MergeError
-    (or TlogError for an unreadable input)."""
+    (or TlogError for an unreadable input). ``out`` may not be an input; it is written
+    whole to a temporary file first, so a failed merge leaves an existing ``out`` as it
+    was."""
+    check_output(out, onboard, ground)
     ob = TlogReader(onboard, warn=False)
     gr = TlogReader(ground, warn=False)
     ob_recs = [(r.time_us, r.frame, r.msg) for r in ob]
@@ -129,6 +185,8 @@ def merge(onboard: str | os.PathLike[str], ground: str | os.PathLike[str],
                [f"{Path(ground).name}: {w}" for w in gr.warnings]
     if not ob_recs:
         raise MergeError(f"{onboard} holds no record")
+    ob_recs, _ob_moved = _restamp_outliers(ob_recs, Path(onboard).name, warnings)
+    gr_recs, gr_moved = _restamp_outliers(gr_recs, Path(ground).name, warnings)
     # the vehicle: the source of the on-board log's heartbeats (else its most common one)
     hb = Counter(frame_source(f) for _t, f, m in ob_recs if m is not None
                  and m.get_msgId() == 0)
@@ -136,9 +194,9 @@ def merge(onboard: str | os.PathLike[str], ground: str | os.PathLike[str],
     vsys = vehicle[0]
     samples: list[tuple[int, int]] = []
     sync: list[tuple[int, int]] = []
-    for t, f, m in gr_recs:
-        if m is None or frame_source(f)[0] != vsys:
-            continue
+    for (t, f, m), moved in zip(gr_recs, gr_moved.tolist(), strict=True):
+        if m is None or moved or frame_source(f)[0] != vsys:
+            continue          # a moved stamp says nothing about the clocks
         if m.get_msgId() == 111:          # TIMESYNC reply: tc1 = vehicle time [ns]
             if m.tc1 > 0 and m.ts1 > 0:
                 sync.append((m.tc1 // 1000, t - m.tc1 // 1000))
@@ -146,6 +204,8 @@ def merge(onboard: str | os.PathLike[str], ground: str | os.PathLike[str],
         tv = _vehicle_time_us(m)
         if tv is not None:
             samples.append((tv, t - tv))
+    samples = _robust_samples(samples, "vehicle timestamp", warnings)
+    sync = _robust_samples(sync, "TIMESYNC", warnings)
     if samples:
         clock = fit_clock(samples, "vehicle timestamps")
     elif sync:
@@ -177,13 +237,8 @@ def merge(onboard: str | os.PathLike[str], ground: str | os.PathLike[str],
             continue
         merged.append((tg, 0, i, f))
     merged.sort(key=lambda r: (r[0], r[1], r[2]))
-    out = Path(out)
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        with open(out, "wb") as fh:
-            fh.write(b"".join(_TS.pack(max(0, t)) + f for t, _s, _i, f in merged))
-    except OSError as exc:
-        raise MergeError(f"cannot write {out}: {exc.strerror or exc}") from None
+    _write_whole(Path(out), b"".join(_TS.pack(min(max(0, t), _MAX_U64)) + f
+                                     for t, _s, _i, f in merged))
     known = {i: c.msgname for i, c in dialect.load().mavlink_map.items()}
     names: Counter[str] = Counter(known.get(frame_msgid(f), str(frame_msgid(f)))
                                   for _t, _s, _i, f in merged)
@@ -192,4 +247,18 @@ def merge(onboard: str | os.PathLike[str], ground: str | os.PathLike[str],
                        warnings)
 
 
-__all__ = ["merge", "MergeReport", "MergeError", "ClockFit", "fit_clock"]
+def _write_whole(out: Path, data: bytes) -> None:
+    """Write ``out`` through a temporary file beside it (an existing ``out`` survives a
+    failure, e.g. a full disk)."""
+    tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        with open(tmp, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, out)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise MergeError(f"cannot write {out}: {exc.strerror or exc}") from None
+
+
+__all__ = ["merge", "check_output", "MergeReport", "MergeError", "ClockFit", "fit_clock"]
