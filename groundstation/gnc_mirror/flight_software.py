@@ -156,6 +156,7 @@ class FlightState:
     last_gnss_us: int | None = None         # last accepted GNSS fix
     gnss_home_deg: tuple[float, float] | None = None
     calibrating: bool = False
+    nonfinite_recoveries: int = 0        # steps whose state had to be restored (guard)
     events: deque = field(default_factory=lambda: deque(maxlen=32))
 
     @property
@@ -181,11 +182,49 @@ _E_IMU = int(EstimatorFlags.IMU_HEALTHY)
 _E_CONV = int(EstimatorFlags.AHRS_CONVERGED)
 
 
+#: IMU samples beyond these are implausible (twice the MPU-9250's +-2000 deg/s and
+#: +-16 g full scale) and dropped like non-finite ones: they could only overflow the
+#: estimator
+IMU_GYRO_ABS_MAX_RAD_S = 2.0 * math.radians(2000.0)
+IMU_ACCEL_ABS_MAX_M_S2 = 2.0 * 16.0 * 9.80665
+
+
 def _finite_imu(imu: ImuSample) -> bool:
+    """Finite and within the plausible range (a NaN fails every comparison)."""
     g, a = imu.gyro_rad_s, imu.accel_m_s2
-    # x - x is 0.0 for finite x, NaN for NaN and +-inf
-    return (g[0] - g[0]) + (g[1] - g[1]) + (g[2] - g[2]) + (a[0] - a[0]) + (a[1] - a[1]) \
-        + (a[2] - a[2]) == 0.0
+    gl, al = IMU_GYRO_ABS_MAX_RAD_S, IMU_ACCEL_ABS_MAX_M_S2
+    return (-gl <= g[0] <= gl and -gl <= g[1] <= gl and -gl <= g[2] <= gl
+            and -al <= a[0] <= al and -al <= a[1] <= al and -al <= a[2] <= al)
+
+
+def _finite_setpoint(sp: Setpoint) -> bool:
+    q = sp.q
+    total = (q[0] + q[1] + q[2] + q[3] + sp.roll_rad + sp.pitch_rad + sp.yaw_rad + sp.alt_m
+             + sp.east_m + sp.north_m + sp.throttle)
+    return total - total == 0.0
+
+
+def _nonfinite_parts(st: FlightState) -> str:
+    """Which part of the state is not finite, for the report."""
+    parts = [name for name, values in (
+        ("attitude", st.q), ("position", st.pos_enu_m), ("velocity", st.vel_enu_m_s),
+        ("attitude setpoint", st.q_sp), ("thrust", (st.thrust_sp,)))
+        if not all(math.isfinite(v) for v in values)]
+    return ", ".join(parts) if parts else "output"
+
+
+def _finite_step(st: FlightState, out: MixerOutput) -> bool:
+    """Everything a step hands on is finite: estimate, setpoint, thrust and outputs.
+
+    One sum: ``x - x`` is 0.0 for a finite sum and NaN once any term is NaN or +-inf.
+    """
+    q, qs, p, v, pwm = st.q, st.q_sp, st.pos_enu_m, st.vel_enu_m_s, out.pwm
+    total = (q[0] + q[1] + q[2] + q[3] + qs[0] + qs[1] + qs[2] + qs[3] + p[0] + p[1] + p[2]
+             + v[0] + v[1] + v[2] + st.thrust_sp + out.gimbal_pitch_rad + out.gimbal_yaw_rad
+             + out.main_throttle + out.roll_left_throttle + out.roll_right_throttle
+             + pwm.main_us + pwm.tvc_pitch_us + pwm.tvc_yaw_us + pwm.roll_left_us
+             + pwm.roll_right_us)
+    return total - total == 0.0
 
 
 class FlightSoftware:
@@ -226,6 +265,11 @@ class FlightSoftware:
         self._pending_power: PowerSample | None = None
         self._cal_level = False
         self._cal_gyro = False
+        # the last step that passed _finite_step: what a non-finite one falls back to
+        self._good_q: Quat = Q_UP
+        self._good_pos_enu_m: Vec3 = (0.0, 0.0, 0.0)
+        self._good_vel_enu_m_s: Vec3 = (0.0, 0.0, 0.0)
+        self._good_out: MixerOutput = self.state.actuators
 
     # ------------------------------------------------------------------ configuration
 
@@ -539,6 +583,15 @@ class FlightSoftware:
         else:
             out = self.mixer.safe()
 
+        # defence in depth: the inputs are checked at the wire and at the sensors, but
+        # should a non-finite value appear anyway it never reaches the outputs
+        if _finite_step(st, out):
+            self._good_q, self._good_out = st.q, out
+            self._good_pos_enu_m, self._good_vel_enu_m_s = st.pos_enu_m, st.vel_enu_m_s
+        else:
+            out = self._recover_nonfinite()
+            mode = st.mode
+
         # 6. failsafes: every step, sample or not
         flags, action, reason = self.failsafe.update(
             now_us, mode, st.last_imu_us, st.last_link_us, st.tilt_rad, st.battery_v,
@@ -567,6 +620,34 @@ class FlightSoftware:
         return out.pwm
 
     # ------------------------------------------------------------------ pieces
+
+    def _recover_nonfinite(self) -> MixerOutput:
+        """A step produced a non-finite value: restart the estimators and controllers from
+        the last good step, hold its outputs, and land (flying) or report (on the ground).
+        """
+        st = self.state
+        st.nonfinite_recoveries += 1
+        what = _nonfinite_parts(st)
+        self.ahrs.reset(self._good_q)
+        self.nav.reset(self._good_pos_enu_m, self._good_vel_enu_m_s)
+        self.attitude.reset()
+        self.altitude.reset()
+        self.position.reset()
+        st.q, st.q_sp = self._good_q, self._good_q
+        st.pos_enu_m, st.vel_enu_m_s = self._good_pos_enu_m, self._good_vel_enu_m_s
+        st.alt_m, st.climb_m_s = self._good_pos_enu_m[2], 0.0
+        if not math.isfinite(st.thrust_sp):
+            st.thrust_sp = self._good_out.main_thrust
+        sp = st.setpoint
+        if not _finite_setpoint(sp):
+            sp.q, sp.roll_rad, sp.pitch_rad, sp.yaw_rad = Q_UP, 0.0, 0.0, 0.0
+            sp.alt_m, sp.east_m, sp.north_m, sp.throttle = st.alt_m, 0.0, 0.0, 0.0
+        text = f"non-finite {what}: estimator and controllers reset"
+        if self._flying and st.mode != FlightMode.LAND:
+            self._set_mode(FlightMode.LAND, text + ", landing", Severity.CRITICAL)
+        else:
+            self._event(Severity.CRITICAL, text)
+        return self._good_out
 
     def _convergence(self, now_us: int, q: Quat, accel: Vec3) -> None:
         """AHRS converged: measured up agrees with the estimate for AHRS_CONV_TIME."""

@@ -15,11 +15,67 @@ namespace {
 
 inline double pv(const ParamStore& p, uint16_t i) { return static_cast<double>(p.value(i)); }
 
+// IMU samples beyond these are implausible (twice the MPU-9250's +-2000 deg/s and +-16 g
+// full scale) and dropped like non-finite ones (flight_software.py IMU_*_ABS_MAX).
+constexpr double kImuGyroAbsMaxRadS = 2.0 * 2000.0 * 3.14159265358979323846 / 180.0;
+constexpr double kImuAccelAbsMaxMs2 = 2.0 * 16.0 * 9.80665;
+
+// Finite and within the plausible range (a NaN fails every comparison).
 bool finite_imu(const ImuSample& s) {
     for (int i = 0; i < 3; ++i) {
-        if (!std::isfinite(s.gyro_rad_s[i]) || !std::isfinite(s.accel_m_s2[i])) return false;
+        const double g = s.gyro_rad_s[i], a = s.accel_m_s2[i];
+        if (!(g >= -kImuGyroAbsMaxRadS && g <= kImuGyroAbsMaxRadS)) return false;
+        if (!(a >= -kImuAccelAbsMaxMs2 && a <= kImuAccelAbsMaxMs2)) return false;
     }
     return true;
+}
+
+bool finite_all(const est_t* v, int n) {
+    for (int i = 0; i < n; ++i) {
+        if (!std::isfinite(v[i])) return false;
+    }
+    return true;
+}
+
+// Everything a step hands on is finite: estimate, setpoint, thrust and outputs.
+bool finite_step(const FlightState& st, const MixerOutput& out) {
+    const ActuatorPwm& p = out.pwm;
+    const double rest[] = {static_cast<double>(st.thrust_sp),
+                           static_cast<double>(out.gimbal_pitch_rad),
+                           static_cast<double>(out.gimbal_yaw_rad),
+                           static_cast<double>(out.main_throttle),
+                           static_cast<double>(out.roll_left_throttle),
+                           static_cast<double>(out.roll_right_throttle),
+                           p.main_us, p.tvc_pitch_us, p.tvc_yaw_us, p.roll_left_us,
+                           p.roll_right_us};
+    for (double v : rest) {
+        if (!std::isfinite(v)) return false;
+    }
+    return finite_all(st.q.data(), 4) && finite_all(st.q_sp.data(), 4) &&
+           finite_all(st.pos_enu_m.data(), 3) && finite_all(st.vel_enu_m_s.data(), 3);
+}
+
+bool finite_setpoint(const Setpoint& sp) {
+    const est_t v[] = {sp.roll_rad, sp.pitch_rad, sp.yaw_rad, sp.alt_m, sp.east_m, sp.north_m,
+                       sp.throttle};
+    return finite_all(sp.q.data(), 4) && finite_all(v, 7);
+}
+
+// Which part of the state is not finite, for the report (flight_software.py).
+void nonfinite_parts(const FlightState& st, char* out, size_t len) {
+    out[0] = '\0';
+    const est_t thrust = st.thrust_sp;
+    struct Part { const char* name; const est_t* v; int n; };
+    const Part parts[] = {{"attitude", st.q.data(), 4}, {"position", st.pos_enu_m.data(), 3},
+                          {"velocity", st.vel_enu_m_s.data(), 3},
+                          {"attitude setpoint", st.q_sp.data(), 4}, {"thrust", &thrust, 1}};
+    bool any = false;
+    for (const Part& part : parts) {
+        if (finite_all(part.v, part.n)) continue;
+        TextBuilder::after(out, len).str(any ? ", " : "").str(part.name);
+        any = true;
+    }
+    if (!any) copy_text(out, len, "output");
 }
 
 EVec3 widen(const Vec3& v) { return {{v[0], v[1], v[2]}}; }
@@ -402,7 +458,7 @@ ActuatorPwm FlightSoftware::step(int64_t now_us, const ImuSample* imu, const Tof
     if (st.step_count % static_cast<uint64_t>(slow_div_) == 0) slow_loop(now_us);
 
     // 4-5. control and mixing
-    const FlightMode mode = st.mode;
+    FlightMode mode = st.mode;
     MixerOutput out;
     if (flying_) {
         ctl_t u[3];
@@ -413,6 +469,18 @@ ActuatorPwm FlightSoftware::step(int64_t now_us, const ImuSample* imu, const Tof
         out = mixer.idle();
     } else {
         out = mixer.safe();
+    }
+
+    // defence in depth: the inputs are checked at the wire and at the sensors, but should
+    // a non-finite value appear anyway it never reaches the outputs
+    if (finite_step(st, out)) {
+        good_q_ = st.q;
+        good_out_ = out;
+        good_pos_enu_m_ = st.pos_enu_m;
+        good_vel_enu_m_s_ = st.vel_enu_m_s;
+    } else {
+        out = recover_nonfinite();
+        mode = st.mode;
     }
 
     // 6. failsafes: every step, sample or not
@@ -463,6 +531,46 @@ ActuatorPwm FlightSoftware::step(int64_t now_us, const ImuSample* imu, const Tof
 }
 
 // ------------------------------------------------------------------ pieces
+
+MixerOutput FlightSoftware::recover_nonfinite() {
+    FlightState& st = state;
+    ++st.nonfinite_recoveries;
+    char what[64];
+    nonfinite_parts(st, what, sizeof(what));
+    if (ahrs_type_ == 1) {
+        mekf.reset(good_q_);
+    } else {
+        madgwick.reset(good_q_);
+    }
+    nav.reset(good_pos_enu_m_, good_vel_enu_m_s_);
+    attitude.reset();
+    altitude.reset();
+    position.reset();
+    st.q = good_q_;
+    st.q_sp = good_q_;
+    st.pos_enu_m = good_pos_enu_m_;
+    st.vel_enu_m_s = good_vel_enu_m_s_;
+    st.alt_m = good_pos_enu_m_[2];
+    st.climb_m_s = 0;
+    if (!std::isfinite(st.thrust_sp)) st.thrust_sp = good_out_.main_thrust;
+    Setpoint& sp = st.setpoint;
+    if (!finite_setpoint(sp)) {
+        sp.q = kQUp;
+        sp.roll_rad = sp.pitch_rad = sp.yaw_rad = 0;
+        sp.alt_m = st.alt_m;
+        sp.east_m = sp.north_m = sp.throttle = 0;
+    }
+    char text[kStatusTextMax + 1];
+    TextBuilder(text, sizeof(text)).str("non-finite ").str(what)
+        .str(": estimator and controllers reset");
+    if (flying_ && st.mode != FlightMode::LAND) {
+        TextBuilder::after(text, sizeof(text)).str(", landing");
+        set_mode_internal(FlightMode::LAND, text, kCritical);
+    } else {
+        event(kCritical, text);
+    }
+    return good_out_;
+}
 
 void FlightSoftware::convergence(int64_t now_us, const EQuat& q, const EVec3& a) {
     const est_t ax = a[0], ay = a[1], az = a[2];

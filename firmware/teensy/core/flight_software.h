@@ -82,6 +82,7 @@ struct FlightState {
     bool has_home = false;
     double gnss_home_deg[2] = {0, 0};
     bool calibrating = false;
+    uint32_t nonfinite_recoveries = 0;  // steps whose state had to be restored (guard)
 
     uint8_t saturation() const {
         return static_cast<uint8_t>(actuators.saturation | attitude.saturation | outer_saturation);
@@ -156,6 +157,7 @@ class FlightSoftware {
     void calibration_sample(const ImuSample& imu);
     void slow_loop(int64_t now_us);
     void altitude_modes(int64_t now_us, FlightMode mode);
+    MixerOutput recover_nonfinite();
     est_t land_speed_m_s() const;
     void thrust_lost(FlightMode mode);
     void touchdown(int64_t now_us);
@@ -176,6 +178,10 @@ class FlightSoftware {
     int64_t spool_since_us_ = 0;
     ctl_t spool_from_thrust_ = 0;
     bool has_pending_tof_ = false, has_pending_gnss_ = false, has_pending_power_ = false;
+    // the last step that passed finite_step(): what a non-finite one falls back to
+    EQuat good_q_ = kQUp;
+    EVec3 good_pos_enu_m_{}, good_vel_enu_m_s_{};
+    MixerOutput good_out_;
     TofSample pending_tof_;
     GnssSample pending_gnss_;
     PowerSample pending_power_;

@@ -53,6 +53,16 @@ void Navigator::reset() {
     alt_initialised = hor_initialised = false;
 }
 
+void Navigator::reset(const EVec3& pos_enu_m, const EVec3& vel_enu_m_s) {
+    reset();
+    px_ = pos_enu_m[0];
+    py_ = pos_enu_m[1];
+    pz_ = pos_enu_m[2];
+    vx_ = vel_enu_m_s[0];
+    vy_ = vel_enu_m_s[1];
+    vz_ = vel_enu_m_s[2];
+}
+
 void Navigator::predict(const EQuat& q, const EVec3& f, est_t dt) {
     if (!(dt > 0 && std::isfinite(dt))) return;
     since_tof_s_ += dt;

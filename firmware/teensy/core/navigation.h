@@ -15,6 +15,8 @@ class Navigator {
  public:
     Navigator();
     void reset();
+    // Restart at a known position and velocity (the mirror's reset(pos, vel)).
+    void reset(const EVec3& pos_enu_m, const EVec3& vel_enu_m_s);
     // Gains, gates and timeouts from the table (NAV_*, FS_TOF_TIMEOUT, FS_GNSS_TIMEOUT);
     // the state is kept.
     void configure(const ParamStore& p);
