@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -10,6 +11,7 @@ from pathlib import Path
 import typer
 
 from groundstation.commands.errors import fail
+from groundstation.link.tlog import regular_file_problem
 
 
 def _progress_bar():
@@ -22,6 +24,53 @@ def _progress_bar():
     return Progress(TextColumn("{task.description:<28}"), BarColumn(),
                     TextColumn("{task.percentage:>3.0f}%"), TimeElapsedColumn(),
                     console=Console(stderr=True), transient=True)
+
+
+#: how every Rerun recording file starts (RRF0, RRF1, RRF2 ...)
+RRD_MAGIC = b"RRF"
+
+
+def save_problem(save: Path, tlog: Path) -> str | None:
+    """Why the recording cannot be written to ``save``, or None. Refused: a directory,
+    anything but a regular file, the log being replayed, an existing file that is not a
+    Rerun recording (it would be lost), and a place that cannot be written (probed by
+    creating the file, which is removed again when it was not there before)."""
+    if save.is_dir():
+        return "is a directory"
+    if save.exists() or save.is_symlink():
+        problem = regular_file_problem(save)
+        if problem is not None:
+            return problem
+        if os.path.samefile(save, tlog):
+            return "it is the log being replayed"
+        try:
+            with open(save, "rb") as fh:
+                head = fh.read(len(RRD_MAGIC))
+        except OSError as exc:
+            return exc.strerror or str(exc)
+        if head and head != RRD_MAGIC:
+            return "exists and is not a Rerun recording (.rrd); will not overwrite it"
+    return _probe_writable(save)
+
+
+def _probe_writable(save: Path) -> str | None:
+    """Create ``save`` (and its folder) for appending, as the recording will; None when
+    that works. A file that was not there before is removed again."""
+    existed = save.exists()
+    folder = save.absolute().parent
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    if not folder.is_dir():
+        return f"{folder} is not a directory"
+    try:
+        save.parent.mkdir(parents=True, exist_ok=True)
+        with open(save, "ab"):
+            pass
+    except OSError as exc:
+        return exc.strerror or str(exc)
+    if not existed:
+        save.unlink(missing_ok=True)
+    return None
 
 
 def replay_command(
@@ -69,8 +118,9 @@ def replay_command(
     from groundstation.link.tlog import TlogError
 
     path = Path(file)
-    if not path.is_file():
-        fail(f"cannot read {file}: {'is a directory' if path.is_dir() else 'no such file'}")
+    problem = regular_file_problem(path)
+    if problem is not None:
+        fail(f"cannot read {file}: {problem}")
     try:  # unreadable / not a tlog: one line, before any viewer starts
         with open(path, "rb"):
             pass
@@ -78,11 +128,17 @@ def replay_command(
             fail(f"{file} is empty")
     except OSError as exc:
         fail(f"cannot read {file}: {exc.strerror or exc}")
+    if save is not None:
+        problem = save_problem(save, path)
+        if problem is not None:
+            fail(f"cannot write {save}: {problem}")
     try:
         dash = open_dashboard(save=save, web=web, viewer=None if save is None else web,
                               grpc_port=grpc_port, web_port=web_port, footer=True)
     except (ViewerError, OSError) as exc:
         fail(f"cannot start the viewer: {exc}")
+    except RuntimeError as exc:  # the Rerun SDK's file sink: the first line says why
+        fail(f"cannot write {save}: {str(exc).splitlines()[0] if str(exc) else exc}")
     bar = _progress_bar()
     task = None
 
