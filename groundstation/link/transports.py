@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from groundstation.link.errors import LinkClosed, LinkUnreachable
-from groundstation.link.urls import LinkUrl
+from groundstation.link.urls import ALL_INTERFACES, LinkUrl, is_unspecified_address
 
 READ_CHUNK_BYTES = 65536
 REOPEN_INTERVAL_S = 0.5
@@ -265,6 +265,26 @@ def _family(host: str) -> socket.AddressFamily:
     return socket.AF_INET6 if ":" in host else socket.AF_INET
 
 
+def _bind_listener(sock: socket.socket, url: LinkUrl, what: str) -> None:
+    """Bind ``sock`` to the URL's host and port; LinkUnreachable (socket closed) when
+    that fails or when the host, a name, turned out to mean every interface (only an
+    explicit 0.0.0.0 or [::] may: see :mod:`groundstation.link.urls`)."""
+    try:
+        sock.bind((url.host, url.port))
+        bound = str(sock.getsockname()[0])
+    except OSError as exc:
+        sock.close()
+        raise LinkUnreachable(
+            f"cannot listen on {what} {url.host}:{url.port}: {exc.strerror or exc}"
+        ) from None
+    if url.host not in ALL_INTERFACES and is_unspecified_address(bound):
+        sock.close()
+        raise LinkUnreachable(
+            f"{url.host!r} resolves to every interface ({bound}): write "
+            f"{url.scheme}:0.0.0.0:{url.port} or {url.scheme}:[::]:{url.port} to mean "
+            f"that, or {url.scheme}:127.0.0.1:{url.port}")
+
+
 def _recv_datagrams(sock: socket.socket, max_bytes: int,
                     timeout_s: float) -> tuple[bytes, list[object]]:
     """Drain the datagrams queued within ``timeout_s``; returns (bytes, their senders).
@@ -310,13 +330,7 @@ class UdpInTransport(Transport):
         self.peer: object = None          # the most recent sender
         self.peers: dict[Any, float] = {}   # sender -> last heard (monotonic s)
         self._sock = socket.socket(_family(url.host), socket.SOCK_DGRAM)
-        try:
-            self._sock.bind((url.host, url.port))
-        except OSError as exc:
-            self._sock.close()
-            raise LinkUnreachable(
-                f"cannot listen on udp {url.host}:{url.port}: {exc.strerror}"
-            ) from None
+        _bind_listener(self._sock, url, "udp")
         self._sock.setblocking(False)
         self.local_address = self._sock.getsockname()[:2]
         self.connected = True
@@ -461,13 +475,13 @@ class TcpServerTransport(_StreamSocket):
         self.reopen_interval_s = 0.0  # accepting is cheap: check on every read
         self._listener = socket.socket(_family(url.host), socket.SOCK_STREAM)
         self._listener.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        _bind_listener(self._listener, url, "tcp")
         try:
-            self._listener.bind((url.host, url.port))
             self._listener.listen(1)
         except OSError as exc:
             self._listener.close()
             raise LinkUnreachable(
-                f"cannot listen on tcp {url.host}:{url.port}: {exc.strerror}"
+                f"cannot listen on tcp {url.host}:{url.port}: {exc.strerror or exc}"
             ) from None
         self._listener.setblocking(False)
         self.local_address = self._listener.getsockname()[:2]
@@ -533,10 +547,12 @@ class TlogReplayTransport(Transport):
 
     def __init__(self, url: LinkUrl) -> None:
         super().__init__(url)
-        try:
-            self._data = Path(url.path).read_bytes()
+        from groundstation.link.tlog import read_regular_file  # numpy: only for replay
+
+        try:  # a regular file only: /dev/zero never ends, a FIFO blocks
+            self._data = read_regular_file(url.path)
         except OSError as exc:
-            raise LinkUnreachable(f"cannot read {url.path}: {exc.strerror}") from None
+            raise LinkUnreachable(f"cannot read {url.path}: {exc.strerror or exc}") from None
         self._pos = 0
         self.record_time_us = 0
         self.first_time_us = TLOG_STAMP.unpack_from(self._data)[0] if len(self._data) >= 8 else 0

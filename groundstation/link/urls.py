@@ -10,15 +10,21 @@ Accepted forms::
     pty:PATH                     create a pty pair, symlink PATH -> the peer's tty
     file:PATH.tlog               replay a telemetry log
 
-An empty host (``udpin::14550``) means 127.0.0.1: a listener is never opened on every
-interface unless the user writes ``0.0.0.0`` (or ``[::]``) explicitly. IPv6 hosts go in
-brackets (``tcp:[::1]:5760``). User paths are never handed to
-``mavutil.mavlink_connection``, which guesses from the name (``*.bin`` is a DataFlash log, a
-path containing ``/bin/`` runs a program).
+A listener (``udpin``, ``tcpin``) needs its host written out: ``udpin:127.0.0.1:14550`` is
+the normal one, and only the explicit ``udpin:0.0.0.0:PORT`` or ``udpin:[::]:PORT`` opens
+every interface. An empty host (``udpin::14550``) or another spelling of the unspecified
+address (``udpin:0:14550``, ``0.0``, ``0x0``, ``[0::0]``, ...) is refused, naming those
+forms (the transports also refuse a name that resolves to it). A client's empty host
+(``tcp::5760``) means 127.0.0.1. IPv6 hosts go in brackets (``tcp:[::1]:5760``).
+
+User paths are never handed to ``mavutil.mavlink_connection``, which guesses from the
+name (``*.bin`` is a DataFlash log, a path containing ``/bin/`` runs a program).
 """
 
 from __future__ import annotations
 
+import ipaddress
+import socket
 from dataclasses import dataclass
 
 from groundstation.link.errors import LinkUrlError
@@ -102,6 +108,38 @@ def _parse_port(text: str, s: str, allow_zero: bool) -> int:
     return port
 
 
+#: the only spellings of "every interface" a listener accepts
+ALL_INTERFACES = ("0.0.0.0", "::")
+
+
+def is_unspecified_address(host: str) -> bool:
+    """Whether ``host`` is a numeric spelling of 0.0.0.0 or :: (any of the forms the
+    socket layer accepts: ``0``, ``0.0``, ``0x0``, ``000.0.0.0``, ``0::0``, ``::ffff:0.0.0.0``
+    ...)."""
+    try:
+        return socket.inet_aton(host) == b"\0\0\0\0"
+    except (OSError, ValueError):
+        pass
+    try:
+        addr = ipaddress.IPv6Address(host)
+    except ValueError:
+        return False
+    mapped = addr.ipv4_mapped
+    return addr.is_unspecified or (mapped is not None and mapped.is_unspecified)
+
+
+def listen_host_problem(host: str, scheme: str, port_text: str) -> str | None:
+    """Why ``host`` may not be a listener's host, or None: it must be written out, and
+    every interface only as exactly 0.0.0.0 or [::]."""
+    forms = (f"write {scheme}:127.0.0.1:{port_text} for this machine only, or "
+             f"{scheme}:0.0.0.0:{port_text} or {scheme}:[::]:{port_text} for every interface")
+    if not host:
+        return f"no host: {forms}"
+    if host not in ALL_INTERFACES and is_unspecified_address(host):
+        return f"{host!r} is a shorthand for every interface: {forms}"
+    return None
+
+
 def _parse_host_port(rest: str, s: str, scheme: str) -> tuple[str, int]:
     if rest.startswith("["):
         close = rest.find("]")
@@ -112,7 +150,12 @@ def _parse_host_port(rest: str, s: str, scheme: str) -> tuple[str, int]:
         if rest.count(":") != 1:
             raise LinkUrlError(f"malformed {scheme} URL {s!r}: expected {scheme}:HOST:PORT")
         host, port_text = rest.split(":")
-    host = host.strip() or DEFAULT_HOST
+    host = host.strip()
+    if scheme in LISTEN_SCHEMES:
+        problem = listen_host_problem(host, scheme, port_text.strip() or "PORT")
+        if problem is not None:
+            raise LinkUrlError(f"{s!r}: {problem}")
+    host = host or DEFAULT_HOST
     if any(c.isspace() for c in host) or "/" in host:
         raise LinkUrlError(f"bad host {host!r} in {s!r}")
     return host, _parse_port(port_text, s, allow_zero=scheme in LISTEN_SCHEMES)

@@ -75,7 +75,8 @@ def test_inspect_json_snapshot():
     port = free_udp_port()
     sender = Sender(port, 1.7)
     sender.start()
-    r = runner.invoke(app, ["link", "inspect", f"udpin::{port}", "--duration", "1.4", "--json"])
+    r = runner.invoke(app, ["link", "inspect", f"udpin:127.0.0.1:{port}", "--duration", "1.4",
+                            "--json"])
     sender.join()
     assert r.exit_code == 0, r.output
     snap = json.loads(r.stdout)
