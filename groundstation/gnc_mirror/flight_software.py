@@ -197,6 +197,16 @@ def _finite_imu(imu: ImuSample) -> bool:
             and -al <= a[0] <= al and -al <= a[1] <= al and -al <= a[2] <= al)
 
 
+def _finite3(a: float, b: float, c: float) -> bool:
+    total = a + b + c
+    return total - total == 0.0
+
+
+def _finite_quat(q: Quat) -> bool:
+    total = q[0] + q[1] + q[2] + q[3]
+    return total - total == 0.0
+
+
 def _finite_setpoint(sp: Setpoint) -> bool:
     q = sp.q
     total = (q[0] + q[1] + q[2] + q[3] + sp.roll_rad + sp.pitch_rad + sp.yaw_rad + sp.alt_m
@@ -456,9 +466,11 @@ class FlightSoftware:
         cur = self.state.setpoint
         m = int(sp.mask)
         if m & SetpointMask.ATTITUDE_QUAT:
-            cur.q = sp.q
+            if _finite_quat(sp.q):
+                cur.q = sp.q
         elif m & SetpointMask.ATTITUDE_EULER:
-            cur.q = from_display_angles(sp.roll_rad, sp.pitch_rad, sp.yaw_rad)
+            if _finite3(sp.roll_rad, sp.pitch_rad, sp.yaw_rad):
+                cur.q = from_display_angles(sp.roll_rad, sp.pitch_rad, sp.yaw_rad)
         if m & (SetpointMask.ATTITUDE_QUAT | SetpointMask.ATTITUDE_EULER):
             cur.roll_rad, cur.pitch_rad, cur.yaw_rad = display_angles(cur.q)
         if m & SetpointMask.ALTITUDE and math.isfinite(sp.alt_m):

@@ -87,6 +87,11 @@ CommandResult Comms::run_command(const mavlink_command_long_t& c, Reason& why) {
                 why.set("setpoint refused: altitude and throttle are exclusive");
                 return CommandResult::denied;
             }
+            if (sp.mask & VTVL_SETPOINT_MASK_ATTITUDE_QUAT) {
+                why.set("setpoint refused: the command carries no quaternion "
+                        "(use ATTITUDE_EULER)");
+                return CommandResult::denied;
+            }
             sp.roll = c.param2;
             sp.pitch = c.param3;
             sp.yaw = c.param4;

@@ -313,9 +313,10 @@ void FlightSoftware::set_setpoint(const Setpoint& sp) {
     Setpoint& cur = state.setpoint;
     const uint16_t m = sp.mask;
     if (m & kSpAttitudeQuat) {
-        cur.q = sp.q;
+        if (finite_all(sp.q.data(), 4)) cur.q = sp.q;
     } else if (m & kSpAttitudeEuler) {
-        cur.q = from_display_angles(sp.roll_rad, sp.pitch_rad, sp.yaw_rad);
+        const est_t a[3] = {sp.roll_rad, sp.pitch_rad, sp.yaw_rad};
+        if (finite_all(a, 3)) cur.q = from_display_angles(sp.roll_rad, sp.pitch_rad, sp.yaw_rad);
     }
     if (m & (kSpAttitudeQuat | kSpAttitudeEuler)) {
         const EVec3 a = display_angles(cur.q);
