@@ -111,6 +111,11 @@ def test_disarm_force_and_mode_land(live):
     (["setpoint", "--alt", "1", "--throttle", "0.2"], "exclusive"),
     (["setpoint", "--east", "1"], "--east and --north go together"),
     (["setpoint"], "nothing to send"),
+    (["setpoint", "--pitch", "1e30"], "no vehicle accepts this setpoint"),
+    (["setpoint", "--pitch", "86"], "SP_TILT_MAX"),
+    (["setpoint", "--alt", "1e38"], "SP_ALT_MAX"),
+    (["setpoint", "--alt", "-1e38"], "SP_ALT_MAX"),
+    (["setpoint", "--east", "1e9", "--north", "0"], "SP_POS_MAX"),
 ])
 def test_usage_errors_are_one_line_exit_2(args, message):
     r = runner.invoke(app, args)
