@@ -33,9 +33,9 @@ from groundstation.gnc_mirror.params import PARAM_DEFS
 from groundstation.gnc_mirror.types import GnssSample, ImuSample, PowerSample, TofSample
 from groundstation.link import codec, statustext
 from groundstation.link.connection import Connection
-from groundstation.link.signing import SigningConfig, signing_timestamp_now
+from groundstation.link.signing import link_kind_for
 
-from .signing_store import SigningRecord, SigningStore, resume_timestamp
+from .signing_store import SigningStore, VehicleSigning
 from .telemetry import TelemetryRates
 
 FORCE_DISARM_MAGIC = 21196
@@ -55,7 +55,7 @@ class TextLimiter:
     """Rate limit for refusal texts: a burst of ``burst``, then ``per_s`` a second of
     vehicle time; what was held back is counted into the next text that goes out."""
 
-    def __init__(self, per_s: float = 2.0, burst: int = 5) -> None:
+    def __init__(self, per_s: float = 5.0, burst: int = 10) -> None:
         self.per_s = per_s
         self.burst = float(burst)
         self._tokens = float(burst)
@@ -86,13 +86,17 @@ class VehicleProtocol:
     conn : the vehicle-side connection (system 1, component 1, ``gcs_heartbeat=False``).
     fs : the flight software.
     now_us : the vehicle clock (µs since boot), the simulation's in SIL.
-    link_kind : ``"usb"`` or ``"radio"``: SETUP_SIGNING is accepted only over USB.
-    signing_store : where the key and timestamp persist across reboots (None: nowhere,
-        signing then lasts until the process ends).
-    """
+    link_kind : ``"usb"`` (default) or ``"radio"``: SETUP_SIGNING is accepted only over
+        USB. The transport caps it (:func:`~groundstation.link.signing.link_kind_for`):
+        only a serial line is USB, a network link is radio whatever is asked.
+    signing_store : where the key and timestamp bound persist across reboots (None:
+        nowhere, signing then lasts until the process ends).
 
-    #: persist the signing timestamp this often (vehicle time)
-    SIGNING_SAVE_US = 10_000_000
+    With signing on, only messages with a valid signature are acted on: the unsigned
+    ones the connection lets through (HEARTBEAT, RADIO_STATUS, and SETUP_SIGNING over
+    USB) neither count as the ground station's heartbeat nor command anything, but for
+    an unsigned SETUP_SIGNING over USB while disarmed (the way back for a lost key).
+    """
 
     def __init__(self, conn: Connection, fs: FlightSoftware, now_us: Callable[[], int],
                  link_kind: str = "usb", signing_store: SigningStore | None = None):
@@ -113,16 +117,9 @@ class VehicleProtocol:
         #: It gets record(msg) for every message produced (before the link decisions),
         #: decorate(msg) for each SYS_STATUS and arm_refusal() before arming.
         self.onboard_log: Any = None
-        if link_kind not in ("usb", "radio"):
-            raise ValueError("link_kind must be 'usb' or 'radio'")
-        self.link_kind = link_kind
+        self.link_kind = link_kind_for(conn.url, link_kind)
         self.signing_store = signing_store
-        self._next_signing_save_us = 0
-        record = signing_store.load() if signing_store is not None else None
-        if record is not None:
-            conn.setup_signing(SigningConfig(record.key,
-                                             initial_timestamp=resume_timestamp(record.timestamp)))
-            self.save_signing()
+        self.signing = VehicleSigning(conn, signing_store, self.link_kind)
         conn.set_heartbeat(self._heartbeat)
         conn.subscribe(self._on_message)
         m = self.module
@@ -209,6 +206,8 @@ class VehicleProtocol:
         if not self.link_enabled:
             return
         name = msg.get_type()
+        if self.signing_enabled and not msg.get_signed() and name != "SETUP_SIGNING":
+            return  # allowlisted or badly signed: seen by the link, acted on by nobody
         if name == "HEARTBEAT":
             if msg.type == self.module.MAV_TYPE_GCS:
                 self.fs.on_gcs_heartbeat(self.now_us())
@@ -238,30 +237,21 @@ class VehicleProtocol:
         return self.mav.signing.secret_key is not None
 
     def _on_setup_signing(self, msg: Any) -> None:
-        """Provision (or, with an all-zero key, remove) the signing key: USB and disarmed only."""
+        """Provision (or, with an all-zero key, remove) the signing key: USB and disarmed
+        only; a refusal says why in a STATUSTEXT (the firmware's wording)."""
         if self.link_kind != "usb":
-            self.status(4, "SETUP_SIGNING refused: only over USB")
+            self.status(4, "signing setup refused: USB only")
             return
         if self.fs.state.armed:
-            self.status(4, "SETUP_SIGNING refused: vehicle armed")
+            self.status(4, "signing setup refused: disarm first")
             return
-        key = bytes(msg.secret_key)
-        if not any(key):
-            self.conn.setup_signing(None)
-            if self.signing_store is not None:
-                self.signing_store.save(None)
-            self.status(5, "signing disabled")
-            return
-        self.conn.setup_signing(SigningConfig(key, initial_timestamp=max(
-            int(msg.initial_timestamp), signing_timestamp_now())))
-        self.save_signing()
-        self.status(5, "signing enabled")
+        severity, text = self.signing.setup(bytes(msg.secret_key), int(msg.initial_timestamp))
+        self.status(severity, text)
 
     def save_signing(self) -> None:
-        if self.signing_store is not None and self.signing_enabled:
-            s = self.mav.signing
-            self.signing_store.save(SigningRecord(bytes(s.secret_key), int(s.timestamp)))
-            self._next_signing_save_us = self.now_us() + self.SIGNING_SAVE_US
+        """Store a timestamp bound covering the current timestamp (a clean shutdown; the
+        bound is stored ahead of use all along, so a power loss needs no save)."""
+        self.signing.flush()
 
     def _on_command(self, msg: Any) -> None:
         self.commands_handled += 1
@@ -324,11 +314,15 @@ class VehicleProtocol:
         mask = int(msg.param1)
         if mask & SetpointMask.ALTITUDE and mask & SetpointMask.THROTTLE:
             return self._result(False, "setpoint refused: altitude and throttle are exclusive")
+        if mask & SetpointMask.ATTITUDE_QUAT:
+            return self._result(False, "setpoint refused: the command carries no quaternion "
+                                "(use ATTITUDE_EULER)")
         throttle = msg.param7 if mask & SetpointMask.THROTTLE else 0.0
         alt = msg.param7 if mask & SetpointMask.ALTITUDE else 0.0
-        sp = Setpoint.from_display(msg.param2, msg.param3, msg.param4, alt_m=alt,
-                                   east_m=msg.param5, north_m=msg.param6, throttle=throttle,
-                                   mask=mask)
+        # the angles go in raw: q is built from them only once they passed the envelope
+        sp = Setpoint(roll_rad=msg.param2, pitch_rad=msg.param3, yaw_rad=msg.param4,
+                      alt_m=alt, east_m=msg.param5, north_m=msg.param6, throttle=throttle,
+                      mask=mask)
         refusal = _check_setpoint(sp, self.fs.params)
         if refusal is not None:
             return self._result(False, "setpoint refused: " + refusal.reason)
@@ -402,8 +396,6 @@ class VehicleProtocol:
             self.flush_events()   # into the on-board log only (the link is down)
             self._telemetry(now_us, imu, tof, gnss, power, log.rates, self._log_record)
             return
-        if self.signing_enabled and now_us >= self._next_signing_save_us:
-            self.save_signing()
         with self.conn.batched():  # one datagram per step, not one per message
             self.flush_events()
             if log is not None:

@@ -34,7 +34,7 @@ class ServeOptions:
     duration_s: float | None = None   # None: until stopped
     params: ParamTable | None = None
     poll_every_steps: int = 2     # service the link every 4 ms of simulated time
-    link_kind: str = "usb"        # SETUP_SIGNING is accepted over "usb" only
+    link_kind: str = "usb"        # SETUP_SIGNING over "usb" only; a network URL is radio
     storage_dir: Path | None = None   # persists the signing key/timestamp across reboots
     sd_dir: Path | None = None        # issue 9: directory standing in for the SD card
     sd_capacity_bytes: int | None = None  # the stand-in card's size (None: unbounded)

@@ -1,10 +1,15 @@
-"""The vehicle's signing key and timestamp, persisted like the firmware's EEPROM record.
+"""The vehicle's signing key and timestamp bound, persisted like the firmware's EEPROM record.
 
 MAVLink 2 signing (https://mavlink.io/en/guide/message_signing.html): the vehicle must
-never reuse a timestamp after a reboot, so the last one is stored and the next boot starts
-past it (and past the wall clock). The key arrives in SETUP_SIGNING over USB while
-disarmed; an all-zero key turns signing off. The file is written atomically with mode
-0600; it is the only place the key is kept (never in a tlog).
+never reuse a timestamp after a reboot, nor accept a packet it accepted before one. The
+record holds the key and a timestamp *bound*: no timestamp the vehicle has accepted or
+sent is above it (:class:`groundstation.link.signing.TimestampBound` gives the argument).
+The key arrives in SETUP_SIGNING over USB while disarmed; an all-zero key turns signing
+off. The file is written atomically with mode 0600; it is the only place the key is kept
+(never in a tlog).
+
+:class:`VehicleSigning` is the vehicle's side: it loads the record at boot, installs the
+key and the bound on the vehicle's connection, and handles SETUP_SIGNING's key.
 """
 
 from __future__ import annotations
@@ -13,22 +18,36 @@ import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
-from groundstation.link.signing import KEY_LEN_BYTES, signing_timestamp_now
+from groundstation.link.signing import (
+    KEY_LEN_BYTES,
+    LINK_USB,
+    TICKS_PER_S,
+    UNSIGNED_ALLOWLIST,
+    SigningConfig,
+    TimestampBound,
+    signing_timestamp_now,
+)
 
-#: a reboot resumes this far past the stored timestamp (10 us units): covers the time
-#: between the last periodic save and the power loss
-RESUME_MARGIN = 60 * 100_000
+#: each save puts the bound this far ahead of the newest timestamp [10 us ticks]: the
+#: record is rewritten about once per 10 s while signing is on
+BOUND_MARGIN_TICKS = 10 * TICKS_PER_S
+
+#: severities of the STATUSTEXT answers (MAV_SEVERITY)
+_NOTICE, _ERROR = 5, 3
 
 
 @dataclass
 class SigningRecord:
+    """The key and the timestamp bound (10 us ticks since 2015)."""
+
     key: bytes
     timestamp: int
 
 
 class SigningStore:
-    """Key + last timestamp in ``path`` (JSON, hex key)."""
+    """Key + timestamp bound in ``path`` (JSON, hex key)."""
 
     def __init__(self, path: Path) -> None:
         self.path = Path(path)
@@ -58,6 +77,91 @@ class SigningStore:
         os.replace(tmp, self.path)
 
 
-def resume_timestamp(stored: int) -> int:
-    """First timestamp after a reboot: past the stored one and not behind the wall clock."""
-    return max(stored + RESUME_MARGIN, signing_timestamp_now())
+class VehicleSigning:
+    """The vehicle's signing state on its connection ``conn``.
+
+    At boot a stored record turns signing on: the stored bound becomes the floor (no
+    packet at or below it is accepted from a stream not heard since) and the vehicle's
+    timestamp restarts above it and the wall clock. ``link_kind`` ``"usb"`` also lets an
+    unsigned SETUP_SIGNING through (the way back for a lost key, as on the firmware);
+    whether it is acted on is the protocol's decision (USB and disarmed only).
+
+    Parameters
+    ----------
+    conn : the vehicle's :class:`~groundstation.link.connection.Connection`.
+    store : where the record persists (None: nowhere, signing lasts until the process ends).
+    link_kind : ``"usb"`` or ``"radio"``.
+    """
+
+    def __init__(self, conn: Any, store: SigningStore | None, link_kind: str) -> None:
+        self.conn = conn
+        self.store = store
+        self.link_kind = link_kind
+        self.bound: TimestampBound | None = None
+        record = store.load() if store is not None else None
+        if record is not None:
+            self._install(record.key, floor=record.timestamp, first_timestamp=record.timestamp)
+
+    @property
+    def enabled(self) -> bool:
+        return self.conn.mav.signing.secret_key is not None
+
+    def setup(self, key: bytes, initial_timestamp: int) -> tuple[int, str]:
+        """SETUP_SIGNING's key (the caller checked the link and the arming state):
+        install it, or with an all-zero key turn signing off. Returns the STATUSTEXT
+        (severity, text) to answer with."""
+        if not any(key):
+            self.conn.mav.timestamp_bound = None
+            self.conn.setup_signing(None)
+            self.bound = None
+            if self.store is not None:
+                try:
+                    self.store.save(None)
+                except OSError:
+                    return _ERROR, "signing setup failed: storage write"
+            return _NOTICE, "signing disabled"
+        # a packet from before this setup, under any key, is at or below the bound
+        floor = self.bound.bound if self.bound is not None else 0
+        if not self._install(bytes(key), floor=floor,
+                             first_timestamp=max(int(initial_timestamp), floor)):
+            return _ERROR, "signing setup failed: storage write"
+        return _NOTICE, "signing enabled"
+
+    def flush(self) -> None:
+        """Store a bound covering the current timestamp (a clean shutdown)."""
+        if self.bound is not None and self.enabled:
+            self.bound.cover(int(self.conn.mav.signing.timestamp))
+
+    def _install(self, key: bytes, floor: int, first_timestamp: int) -> bool:
+        """Sign with ``key`` from above ``first_timestamp`` (and the wall clock), accept
+        new streams only above ``floor``; False (signing off) when the store fails."""
+        allow = UNSIGNED_ALLOWLIST | {"SETUP_SIGNING"} if self.link_kind == LINK_USB \
+            else UNSIGNED_ALLOWLIST
+        start = max(first_timestamp + 1, signing_timestamp_now())
+        bound = TimestampBound(floor=floor, bound=floor, persist=self._persister(key),
+                               margin_ticks=BOUND_MARGIN_TICKS)
+        if not bound.cover(start):
+            self.conn.setup_signing(None)
+            self.conn.mav.timestamp_bound = None
+            self.bound = None
+            return False
+        self.conn.setup_signing(SigningConfig(key, allow_unsigned=frozenset(allow),
+                                              initial_timestamp=start))
+        self.conn.mav.timestamp_bound = bound
+        self.bound = bound
+        return True
+
+    def _persister(self, key: bytes) -> Any:
+        """``persist(bound) -> bool`` writing the record (always True without a store)."""
+        store = self.store
+
+        def persist(new_bound: int) -> bool:
+            if store is None:
+                return True
+            try:
+                store.save(SigningRecord(key, new_bound))
+            except OSError:
+                return False
+            return True
+
+        return persist
