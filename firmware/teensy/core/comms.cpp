@@ -49,8 +49,16 @@ void Comms::poll(uint64_t now_us) {
             mavlink_status_t st;
             // mavlink_frame_char is the framing step of mavlink_parse_char; it is called
             // directly to tell a signature rejection from a CRC error.
+            const uint16_t streams_before = signing_streams_.num_signing_streams;
+            const uint64_t timestamp_before = signing_.timestamp;
             const uint8_t r = mavlink_frame_char(cfg_.channel, buf[i], &msg, &st);
+            RxAuth auth = RxAuth::accepted;
             if (r == MAVLINK_FRAMING_OK) {
+                auth = authenticate(msg, streams_before, timestamp_before);
+            }
+            if (auth == RxAuth::rejected) {
+                ++stats_.rx_rejected_signature;  // a replay, or a bound it could not store
+            } else if (r == MAVLINK_FRAMING_OK) {
                 ++stats_.rx_messages;
                 if (tap_) {
                     uint8_t frame[MAVLINK_MAX_PACKET_LEN];
@@ -58,7 +66,11 @@ void Comms::poll(uint64_t now_us) {
                     tap_->on_frame(false, now_us_, frame, len);
                 }
                 if (log_) log_->log_frame(msg, now_us_, LogOrigin::received);
-                handle(msg);
+                if (auth == RxAuth::accepted) {
+                    handle(msg);
+                } else {
+                    ++stats_.rx_unsigned_ignored;  // a stranger's heartbeat holds off nothing
+                }
             } else if (r == MAVLINK_FRAMING_BAD_CRC || r == MAVLINK_FRAMING_BAD_SIGNATURE) {
                 if (r == MAVLINK_FRAMING_BAD_SIGNATURE) {
                     ++stats_.rx_rejected_signature;
@@ -107,6 +119,7 @@ void Comms::send(mavlink_message_t& msg) {
         log_->log_frame(msg, now_us_, LogOrigin::log_pass);
         return;
     }
+    if (!signed_within_bound(msg)) return;   // the bound could not be stored: not sent
     if (log_ && !link_telemetry_) log_->log_frame(msg, now_us_, LogOrigin::link);
     uint8_t frame[MAVLINK_MAX_PACKET_LEN];
     const uint16_t len = mavlink_msg_to_send_buffer(frame, &msg);
@@ -158,6 +171,8 @@ void Comms::send_heartbeat() {
 }
 
 void Comms::handle_heartbeat(const mavlink_message_t& msg) {
+    // Reached only by an authenticated heartbeat when signing is on (poll: an unsigned
+    // or badly signed one, let through by the allowlist, is never handled).
     if (msg.sysid == cfg_.system_id) return;  // our own echo on a shared bus
     if (mavlink_msg_heartbeat_get_type(&msg) != MAV_TYPE_GCS) return;
     gcs_seen_ = true;

@@ -31,15 +31,18 @@ struct CommsConfig {
     uint8_t channel = 0;          // MAVLINK_COMM_n, distinct per Comms instance
     LinkKind link = LinkKind::usb;
     uint8_t params_per_poll = 8;  // PARAM_REQUEST_LIST streaming pace, per poll()
-    // Signing timestamp persisted this often; after a reboot it resumes this far ahead,
-    // so it can never repeat one sent before the power went.
+    // Each save of the signing timestamp bound (comms_signing.cpp) puts it this much
+    // vehicle time ahead of the newest timestamp: the store is written about this often.
     uint32_t signing_save_interval_us = 30000000;
 };
 
 struct CommsStats {
     uint32_t rx_messages = 0;
     uint32_t rx_parse_errors = 0;       // bad CRC / framing
-    uint32_t rx_rejected_signature = 0; // unsigned or badly signed while signing is on
+    uint32_t rx_rejected_signature = 0; // unsigned or badly signed while signing is on,
+                                        // or a replay from before the last boot/setup
+    uint32_t rx_unsigned_ignored = 0;   // allowlisted unsigned (HEARTBEAT...): not acted on
+    uint32_t signing_store_failures = 0;  // frames dropped: the bound could not be saved
     uint32_t rx_other_target = 0;       // addressed to another system: ignored
     uint32_t rx_refused = 0;            // inputs refused (envelope, parameters, commands)
     uint32_t tx_messages = 0;
@@ -92,6 +95,8 @@ class Comms {
     uint64_t last_gcs_heartbeat_us() const { return last_gcs_heartbeat_us_; }
     bool signing_enabled() const { return signing_.flags != 0; }
     uint64_t signing_timestamp() const { return signing_.timestamp; }
+    uint64_t signing_bound() const { return signing_bound_; }   // as stored
+    uint64_t signing_floor() const { return signing_floor_; }   // new streams start above
     const CommsStats& stats() const { return stats_; }
     MessageIntervals& intervals() { return intervals_; }
     void set_frame_tap(FrameTap* tap) { tap_ = tap; }
@@ -131,6 +136,11 @@ class Comms {
     void handle_setup_signing(const mavlink_message_t& msg);
     void apply_signing(const SigningRecord& rec);
     void advance_signing_clock();
+    enum class RxAuth : uint8_t { accepted, unauthenticated, rejected };
+    RxAuth authenticate(const mavlink_message_t& msg, uint16_t streams_before,
+                        uint64_t timestamp_before);
+    bool cover_signing(uint64_t timestamp);
+    bool signed_within_bound(const mavlink_message_t& msg);
     static bool accept_unsigned(const mavlink_status_t* status, uint32_t msgid);
     // comms_telemetry.cpp
     void register_streams();
@@ -156,7 +166,8 @@ class Comms {
     uint16_t text_id_ = 0;  // id of the last chunked STATUSTEXT (never 0)
     CommsStats stats_;
     mavlink_signing_t signing_{};
-    uint64_t signing_saved_at_us_ = 0;
+    uint64_t signing_bound_ = 0;   // stored: no timestamp used or accepted is above it
+    uint64_t signing_floor_ = 0;   // the bound at the last boot or setup
     uint64_t signing_clock_us_ = 0;    // vehicle time the timestamp was last advanced to
     FrameTap* tap_ = nullptr;
     // issue 9: the on-board log and its own telemetry pass (every stream at its produced

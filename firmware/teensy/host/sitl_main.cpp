@@ -4,7 +4,9 @@
 //   vtvl_sitl --udp 127.0.0.1:PORT        bind, answer the latest sender (port 0: any)
 //   vtvl_sitl --udp-out 127.0.0.1:PORT    send to a fixed address
 //   vtvl_sitl --serial /dev/pts/N [--baud 115200]
-//   options:  --storage FILE (signing key/timestamp; default in RAM)  --link usb|radio
+//   options:  --storage FILE (signing key/timestamp bound; default in RAM)
+//             --link usb|radio (default: usb on --serial, radio on UDP; usb is refused
+//             on UDP: SETUP_SIGNING is accepted over USB only)
 //             --sd-dir DIR (a directory standing in for the SD card: the on-board log,
 //             FTP and LOG_* download; a DIR that does not exist is a missing card)
 //             --sd-size-mb N (the card's capacity for the logs; default unbounded)
@@ -96,6 +98,7 @@ int main(int argc, char** argv) {
     double sd_size_mb = 0.0;
     long baud = 115200;
     long spin_us = 300;
+    bool link_usb_asked = false, link_radio_asked = false;
     vtvl::CommsConfig cfg;
     for (int i = 1; i < argc; ++i) {
         const char* a = argv[i];
@@ -128,9 +131,9 @@ int main(int argc, char** argv) {
             }
         } else if (std::strcmp(a, "--link") == 0) {
             if (std::strcmp(v, "usb") == 0) {
-                cfg.link = vtvl::LinkKind::usb;
+                link_usb_asked = true;
             } else if (std::strcmp(v, "radio") == 0) {
-                cfg.link = vtvl::LinkKind::radio;
+                link_radio_asked = true;
             } else {
                 return usage("--link is usb or radio");
             }
@@ -142,6 +145,14 @@ int main(int argc, char** argv) {
     if ((udp != nullptr) + (udp_out != nullptr) + (serial != nullptr) != 1) {
         return usage("give exactly one of --udp, --udp-out, --serial");
     }
+    // The link kind follows the transport (SETUP_SIGNING is taken over USB only): a
+    // serial line stands for the Teensy's USB serial, UDP is a network anybody on it can
+    // reach. --link can only make it stricter.
+    if (serial == nullptr && link_usb_asked) {
+        return usage("--link usb needs --serial (a UDP link is never USB)");
+    }
+    cfg.link = serial != nullptr && !link_radio_asked ? vtvl::LinkKind::usb
+                                                     : vtvl::LinkKind::radio;
 
     static vtvl::UdpIO udp_io;  // static: 64 KiB datagram buffer off the stack
     static vtvl::SerialIO serial_io;
