@@ -52,6 +52,8 @@ def log_summary(path: str, gap_s: float = GAP_S) -> dict[str, Any]:
     stamp_warnings = [] if not bad.any() else [outlier_detail(
         int(bad.sum()), "record", float(stamps[np.flatnonzero(bad)[0]]))
         + "; left out of the time range"]
+    if not idx.data:
+        stamp_warnings.append("the file is empty: no record")
     gaps = []
     if len(t) > 1:
         dt = np.diff(t)
@@ -86,7 +88,7 @@ def render(info: dict[str, Any]) -> str:
     lines = [
         f"file:      {info['path']} ({info['bytes']} bytes)",
         f"records:   {info['records']}",
-        f"time:      {info['start_utc']} .. {info['end_utc']}",
+        f"time:      {info['start_utc'] or '-'} .. {info['end_utc'] or '-'}",
         f"duration:  {info['duration_s']:.3f} s",
         f"corrupt:   {info['corrupt_records']} ({info['corrupt_bytes']} bytes skipped)"
         f"{'  truncated last record' if info['truncated'] else ''}",
@@ -164,6 +166,7 @@ def _progress_bar(total_label: str):
 @log_app.command("list")
 def list_command(
     connect: str = _vehicle_link().connect_option(),
+    signing_key_file: Path | None = _vehicle_link().signing_key_option(),
     protocol: str = _protocol_option(),
     timeout: float = _vehicle_link().timeout_option(1.0),
     as_json: bool = typer.Option(False, "--json", help="Print machine-readable JSON."),
@@ -203,6 +206,7 @@ def download_command(
                                        "(default: the log's name in the current "
                                        "directory)."),
     connect: str = _vehicle_link().connect_option(),
+    signing_key_file: Path | None = _vehicle_link().signing_key_option(),
     protocol: str = _protocol_option(),
     timeout: float = _vehicle_link().timeout_option(1.0),
     no_resume: bool = typer.Option(False, "--no-resume", help="Start again even when "
@@ -272,6 +276,7 @@ def delete_command(
     all_logs: bool = typer.Option(False, "--all", help="Delete every log (LOG_ERASE "
                                   "without FTP)."),
     connect: str = _vehicle_link().connect_option(),
+    signing_key_file: Path | None = _vehicle_link().signing_key_option(),
     protocol: str = _protocol_option(),
     timeout: float = _vehicle_link().timeout_option(1.0),
 ) -> None:

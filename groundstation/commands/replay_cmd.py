@@ -132,8 +132,11 @@ def replay_command(
         problem = save_problem(save, path)
         if problem is not None:
             fail(f"cannot write {save}: {problem}")
+    # the recording goes to a temporary file beside --save, renamed once the replay has
+    # succeeded: a log that turns out unreadable leaves no file, and an old one intact
+    partial = None if save is None else save.with_name(f".{save.name}.{os.getpid()}.partial")
     try:
-        dash = open_dashboard(save=save, web=web, viewer=None if save is None else web,
+        dash = open_dashboard(save=partial, web=web, viewer=None if save is None else web,
                               grpc_port=grpc_port, web_port=web_port, footer=True)
     except (ViewerError, OSError) as exc:
         fail(f"cannot start the viewer: {exc}")
@@ -146,19 +149,27 @@ def replay_command(
         if bar is not None:
             bar.update(task, completed=100.0 * frac, description=stage)
 
+    done = False
     try:
         if bar is not None:
             bar.start()
             task = bar.add_task("replay", total=100.0)
         summary = replay_tlog(path, dash.rec, speed=speed, mirror=mirror, progress=progress)
+        dash.flush()
+        if partial is not None:
+            os.replace(partial, save)   # the sink writes on into the renamed file
+        done = True
     except TlogError as exc:
         if bar is not None:
             bar.stop()
         dash.stop_viewer()
+        dash.close()
         fail(str(exc))
     finally:
         if bar is not None:
             bar.stop()
+        if not done and partial is not None:
+            partial.unlink(missing_ok=True)
     for text in summary.warnings:
         typer.echo(f"vtvl: warning: {text}", err=True)
     dash.flush()

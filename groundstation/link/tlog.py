@@ -375,6 +375,8 @@ def regular_file_problem(path: str | os.PathLike[str]) -> str | None:
     """
     try:
         mode = os.stat(path).st_mode
+    except FileNotFoundError:
+        return "no such file"
     except OSError as exc:
         return exc.strerror or str(exc)
     if stat.S_ISREG(mode):
