@@ -65,6 +65,9 @@ app.add_typer(firmware_app, name="firmware")
 from groundstation.commands.pil_cmd import pil_app  # noqa: E402
 
 app.add_typer(pil_app, name="pil")
+from groundstation.commands.signing_cmd import signing_app  # noqa: E402
+
+app.add_typer(signing_app, name="signing")
 
 from groundstation.commands.stream_cmd import stream_command  # noqa: E402
 

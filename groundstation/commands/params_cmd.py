@@ -61,6 +61,16 @@ def _vehicle_opts():
 _CONNECT, _JSON = _vehicle_opts()
 
 
+def _signing_opt():
+    from groundstation.commands.vehicle_link import signing_key_option
+
+    return signing_key_option()
+
+
+#: --signing-key-file (vehicle_connection picks the value up itself)
+_KEY = _signing_opt()
+
+
 def _client(conn):
     from groundstation.link.params import ParamClient
 
@@ -134,7 +144,8 @@ def _row(pv) -> dict:
 
 
 @params_app.command("list")
-def list_command(connect: str = _CONNECT, as_json: bool = _JSON) -> None:
+def list_command(connect: str = _CONNECT, as_json: bool = _JSON,
+                 signing_key_file: Path | None = _KEY) -> None:
     """List every parameter the vehicle holds (parameter protocol, re-requesting gaps).
 
     Values that differ from the table's default are marked *.
@@ -165,6 +176,7 @@ def list_command(connect: str = _CONNECT, as_json: bool = _JSON) -> None:
 def get_command(
     name: str = typer.Argument(..., help="Parameter name, e.g. ATT_PITCH_P."),
     connect: str = _CONNECT,
+    signing_key_file: Path | None = _KEY,
     as_json: bool = _JSON,
 ) -> None:
     """Read one parameter from the vehicle.
@@ -197,6 +209,7 @@ def set_command(
     value: float = typer.Argument(..., help="New value (integer parameters need an "
                                   "integer)."),
     connect: str = _CONNECT,
+    signing_key_file: Path | None = _KEY,
     as_json: bool = _JSON,
 ) -> None:
     """Set one parameter; succeeds only when the vehicle echoes the new value.
@@ -245,6 +258,7 @@ def save_command(
     only_changed: bool = typer.Option(False, "--only-changed", help="Write only the values "
                                       "that differ from the table's defaults."),
     connect: str = _CONNECT,
+    signing_key_file: Path | None = _KEY,
     as_json: bool = _JSON,
 ) -> None:
     """Save the vehicle's parameter values to a TOML file (`vtvl params load` reads it).
@@ -292,6 +306,7 @@ def load_command(
     file: Path = typer.Argument(..., help="TOML parameter file ([params] table), e.g. from "
                                 "`vtvl params save` or `vtvl tune auto`."),
     connect: str = _CONNECT,
+    signing_key_file: Path | None = _KEY,
     as_json: bool = _JSON,
 ) -> None:
     """Apply a parameter file to the vehicle, verifying every value.
@@ -345,6 +360,7 @@ def diff_command(
     show_all: bool = typer.Option(False, "--all", help="Also list the vehicle's parameters "
                                   "the file does not mention."),
     connect: str = _CONNECT,
+    signing_key_file: Path | None = _KEY,
     as_json: bool = _JSON,
 ) -> None:
     """Show where a parameter file and the vehicle disagree.

@@ -25,6 +25,12 @@ _SEVERITY = ["CRITICAL", "CRITICAL", "CRITICAL", "ERROR", "WARN", "INFO", "INFO"
 ALERT_CHECK_S = 0.5
 
 
+def _signing_key_option():
+    from groundstation.commands.vehicle_link import signing_key_option
+
+    return signing_key_option()
+
+
 def stream_command(
     url: str = typer.Argument(..., metavar="URL", help="Vehicle link: serial:/dev/ttyACM0:"
                               "115200, udpout:HOST:PORT, udpin:HOST:PORT, tcp:HOST:PORT."),
@@ -50,6 +56,7 @@ def stream_command(
     wait: float = typer.Option(3.0, "--wait", min=0.1, help="Seconds to wait for the "
                                "vehicle's first message."),
     as_json: bool = typer.Option(False, "--json", help="Print the session summary as JSON."),
+    signing_key_file: Path | None = _signing_key_option(),
 ) -> None:
     """Connect to a vehicle, show it live in the dashboard, record, mirror-check.
 
@@ -77,11 +84,13 @@ def stream_command(
         fail(f"--mirror-mode must be lossless or decimated, got {mirror_mode!r}")
     if mirror_mode is not None and no_mirror:
         fail("--mirror-mode needs the mirror (drop --no-mirror)")
+    from groundstation.commands.vehicle_link import signing_config
     from groundstation.link.connection import GCS_HEARTBEAT_HZ, Connection
     from groundstation.link.errors import LinkError, LinkUnreachable, LinkUrlError
 
+    signing = signing_config(signing_key_file)   # without one a signing vehicle is watched
     try:
-        conn = Connection(url, heartbeat_hz=GCS_HEARTBEAT_HZ)
+        conn = Connection(url, heartbeat_hz=GCS_HEARTBEAT_HZ, signing=signing)
     except LinkUrlError as exc:
         fail(f"bad URL: {exc}", EXIT_USAGE)
     except LinkUnreachable as exc:

@@ -12,7 +12,12 @@ from pathlib import Path
 import typer
 
 from groundstation.commands.errors import EXIT_REFUSED, EXIT_TIMEOUT, EXIT_USAGE, fail
-from groundstation.commands.vehicle_link import connect_option, json_option, vehicle_connection
+from groundstation.commands.vehicle_link import (
+    connect_option,
+    json_option,
+    signing_key_option,
+    vehicle_connection,
+)
 
 tune_app = typer.Typer(no_args_is_help=True, help="Step tests and automated gain tuning.")
 
@@ -127,6 +132,7 @@ def step_command(
     save_rrd: Path | None = typer.Option(None, "--save-rrd", help="Record the dashboard "
                                          "of the test to this .rrd (open it with rerun)."),
     connect: str = connect_option(),
+    signing_key_file: Path | None = signing_key_option(),
     as_json: bool = json_option(),
 ) -> None:
     """Step one axis of a flying vehicle and report rise time, overshoot, settling time

@@ -11,6 +11,34 @@ from groundstation.commands.errors import fail
 vehicle_app = typer.Typer(no_args_is_help=True, help="Run a simulated vehicle.")
 
 
+def _check_link_kind(listen: str, link_kind: str | None) -> None:
+    """--link-kind usb on a network URL is a usage error: anybody who reaches the socket
+    could provision a key (the link kind follows the transport, and can only be made
+    stricter)."""
+    from groundstation.link.errors import LinkUrlError
+    from groundstation.link.signing import link_kind_for
+    from groundstation.link.urls import parse_url
+
+    try:
+        url = parse_url(listen)
+    except LinkUrlError:
+        return   # reported with the other URL errors when the link is opened
+    if link_kind == "usb" and link_kind_for(url, "usb") != "usb":
+        fail(f"--link-kind usb needs a serial line (pty:PATH): {listen} is a network link, "
+             "never USB")
+
+
+def _bound_url(served) -> str:
+    """The listen URL with the port a port-0 listener was given."""
+    import dataclasses
+
+    url = served.conn.url
+    address = served.conn.local_address
+    if address is None or url.scheme not in ("udpin", "tcpin"):
+        return str(url)
+    return str(dataclasses.replace(url, port=address[1]))
+
+
 @vehicle_app.command("sil")
 def sil(
     listen: str = typer.Option("udpin:127.0.0.1:14560", "--listen", help="Transport URL the "
@@ -19,8 +47,10 @@ def sil(
     seed: int = typer.Option(0, "--seed"),
     duration: float | None = typer.Option(None, "--duration", help="Stop after this many "
                                           "simulated seconds (default: until Ctrl-C)."),
-    link_kind: str = typer.Option("usb", "--link-kind", help="usb or radio: SETUP_SIGNING "
-                                  "is accepted over usb only."),
+    link_kind: str | None = typer.Option(None, "--link-kind", help="usb or radio: "
+                                         "SETUP_SIGNING is accepted over usb only. Default: "
+                                         "usb on a pty, radio on UDP/TCP (usb is refused "
+                                         "there)."),
     storage: Path | None = typer.Option(None, "--storage", help="Directory standing in for "
                                         "the vehicle's EEPROM (signing key and timestamp)."),
     sd_dir: Path | None = typer.Option(None, "--sd-dir", help="Directory standing in for "
@@ -46,8 +76,9 @@ def sil(
 
     if not speed > 0:
         fail("--speed must be positive")
-    if link_kind not in ("usb", "radio"):
+    if link_kind not in (None, "usb", "radio"):
         fail("--link-kind must be usb or radio")
+    _check_link_kind(listen, link_kind)
     if sd_dir is not None:
         try:
             sd_dir.mkdir(parents=True, exist_ok=True)   # the card is inserted
@@ -55,12 +86,13 @@ def sil(
             fail(f"--sd-dir {sd_dir}: {exc.strerror or exc}")
     try:
         served = ServedVehicle(listen, options=ServeOptions(
-            speed=speed, seed=seed, duration_s=duration, link_kind=link_kind,
+            speed=speed, seed=seed, duration_s=duration, link_kind=link_kind or "usb",
             storage_dir=storage, sd_dir=sd_dir,
             sd_capacity_bytes=None if sd_size_mb is None else int(sd_size_mb * 1e6)))
     except LinkError as exc:
         fail(str(exc))
-    typer.echo(f"SIL vehicle (sysid 1) on {listen}; Ctrl-C to stop", err=True)
+    typer.echo(f"SIL vehicle (sysid 1) on {_bound_url(served)} (link "
+               f"{served.vehicle.protocol.link_kind}); Ctrl-C to stop", err=True)
     try:
         served.run()
     except KeyboardInterrupt:
