@@ -524,3 +524,44 @@ def test_parameter_file_with_a_utf8_byte_order_mark_is_read(tmp_path):
     f = tmp_path / "bom.toml"
     f.write_bytes("\ufeff# tuned\n[params]\nATT_PITCH_P = 4.5\n".encode())
     assert load_param_file(f) == {"ATT_PITCH_P": 4.5}
+
+
+# --- the link's file: transport ---------------------------------------------------------------
+@pytest.mark.parametrize("special", ["fifo", "dev_zero"])
+def test_link_file_url_on_a_fifo_or_device_is_one_line(tmp_path, special):
+    """Was: ``file:`` read a FIFO (blocked) or /dev/zero (until MemoryError) whole."""
+    path = tmp_path / "x.tlog"
+    if special == "fifo":
+        os.mkfifo(path)
+    else:
+        path.symlink_to("/dev/zero")
+    res = _vtvl_process("link", "inspect", f"file:{path}", "--duration", "0.2")
+    _assert_one_error_line(res.returncode, res.stderr, "not a regular file")
+
+
+# --- a long real gap -----------------------------------------------------------------------
+def test_paced_replay_visits_only_the_slices_that_hold_data(tmp_path):
+    """Two sessions two hours apart (a real gap, not damage): both replay, and the
+    pacing walks the slices with rows, not the 14,400 half-seconds between them."""
+    import rerun as rr
+
+    from groundstation.dashboard.replay import replay_tlog
+
+    mav = mod.MAVLink(None, srcSystem=1, srcComponent=1)
+    tlog = tmp_path / "two.tlog"
+    with TlogWriter(tlog) as w:
+        for start_us in (T0_US, T0_US + 7200 * 10**6):
+            for i in range(40):
+                t = start_us + i * 25_000
+                w.write(mav.heartbeat_encode(9, 0, 1, 2, 3).pack(mav), t)
+                w.write(mav.vtvl_tof_encode(t - T0_US, 1.0, 1).pack(mav), t)
+    steps: list[float] = []
+    rec = rr.RecordingStream("vtvl", recording_id="gap")
+    rec.save(str(tmp_path / "gap.rrd"))
+    summary = replay_tlog(tlog, rec, speed=1e6, chunk_s=0.5, progress=lambda stage, f:
+                          steps.append(f) if stage == "replaying" else None)
+    rec.flush()
+    rec.disconnect()
+    assert summary.records == 160 and not summary.warnings
+    assert summary.duration_s == pytest.approx(7200.975)
+    assert 2 <= len(steps) <= 8 and steps[-1] == pytest.approx(1.0)
