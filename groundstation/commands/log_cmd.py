@@ -333,7 +333,7 @@ def merge_command(
     from groundstation.link.tlog_merge import MergeError, check_output, merge
 
     for f in (onboard, ground):
-        problem = regular_file_problem(f)
+        problem = regular_file_problem(f) if f else "empty file name"
         if problem is not None:
             fail(f"cannot read {f}: {problem}")
     try:

@@ -118,7 +118,7 @@ def replay_command(
     from groundstation.link.tlog import TlogError
 
     path = Path(file)
-    problem = regular_file_problem(path)
+    problem = regular_file_problem(path) if file else "empty file name"
     if problem is not None:
         fail(f"cannot read {file}: {problem}")
     try:  # unreadable / not a tlog: one line, before any viewer starts

@@ -404,6 +404,8 @@ def read_regular_file(path: str | os.PathLike[str]) -> bytes:
 
 
 def _read(path: str | os.PathLike[str]) -> bytes:
+    if not os.fspath(path):
+        raise TlogError("empty file name")   # Path("") would read as "."
     p = Path(path)
     try:
         return read_regular_file(p)

@@ -378,6 +378,14 @@ def test_a_fifo_is_refused_without_blocking(tmp_path, command):
     _assert_one_error_line(res.returncode, res.stderr, "FIFO")
 
 
+def test_an_empty_file_name_is_not_the_current_directory(tmp_path):
+    """Was: ``vtvl log info ''`` read as ``.``: "cannot read .: is a directory"."""
+    for args in (("log", "info", ""), ("replay", "", "--save", tmp_path / "x.rrd"),
+                 ("log", "merge", "", "", "-o", tmp_path / "o.tlog")):
+        res = _vtvl(*args)
+        _assert_one_error_line(res.exit_code, res.stderr, "empty file name")
+
+
 @pytest.mark.parametrize("make", ["directory", "missing", "garbage", "dev_zero"])
 def test_replay_input_that_is_not_a_log(tmp_path, make):
     path = {"directory": tmp_path, "missing": tmp_path / "nope.tlog",
