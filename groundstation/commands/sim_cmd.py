@@ -139,6 +139,8 @@ def sim(
             sd_dir.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             fail(f"--sd-dir {sd_dir}: {exc.strerror or exc}")
+    if save is not None:
+        _check_writable(save)
     view = None
     if not headless:
         save = save or tlog.with_suffix(".rrd")
@@ -183,6 +185,21 @@ def sim(
                        f"({lg.records_written} records, {lg.dropped} dropped)")
 
 
+def _check_writable(path: Path) -> None:
+    """Refuse before flying a recording path that cannot be written (one line, exit 2)."""
+    if path.is_dir():
+        fail(f"--save {path}: is a directory, give a .rrd file")
+    existed = path.exists()
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with open(path, "ab"):
+            pass
+    except OSError as exc:
+        fail(f"--save {path}: cannot write: {exc.strerror or exc}")
+    if not existed:
+        path.unlink(missing_ok=True)
+
+
 def _open_view(save: Path, web: bool):
     """The live dashboard; a viewer that cannot start is one clear error, not a trace."""
     from groundstation.dashboard.sim_view import SimSessionView
@@ -202,7 +219,12 @@ def _save_from_tlog(tlog: Path, save: Path) -> None:
     from groundstation.dashboard.replay import replay_tlog
     from groundstation.dashboard.viewer import open_dashboard
 
-    dash = open_dashboard(save=save, viewer=False, footer=True)
+    from groundstation.dashboard.viewer import ViewerError
+
+    try:
+        dash = open_dashboard(save=save, viewer=False, footer=True)
+    except ViewerError as exc:
+        fail(f"{exc} (the flight's log is kept: {tlog})")
     try:
         replay_tlog(tlog, dash.rec)
     finally:

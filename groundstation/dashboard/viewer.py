@@ -243,17 +243,20 @@ def open_dashboard(*, save: str | os.PathLike[str] | None = None, web: bool = Fa
         grpc_sinks.append(rr.GrpcSink(proxy_url(dash.viewer.grpc_port)))
         sinks.append("web viewer" if not native else "native viewer")
     file_sinks = []
-    if save is not None:
-        dash.save_path = Path(save)
-        dash.save_path.parent.mkdir(parents=True, exist_ok=True)
-        file_sinks.append(rr.FileSink(str(dash.save_path), write_footer=footer))
-        sinks.append(str(dash.save_path))
-    all_sinks = grpc_sinks + file_sinks
-    if len(all_sinks) == 1 and file_sinks:
-        rec.save(str(dash.save_path), write_footer=footer)
-    elif len(all_sinks) == 1:
-        rec.connect_grpc(proxy_url(dash.viewer.grpc_port))
-    elif all_sinks:
-        rec.set_sinks(*all_sinks)
+    try:
+        if save is not None:
+            dash.save_path = Path(save)
+            dash.save_path.parent.mkdir(parents=True, exist_ok=True)
+            file_sinks.append(rr.FileSink(str(dash.save_path), write_footer=footer))
+            sinks.append(str(dash.save_path))
+        all_sinks = grpc_sinks + file_sinks
+        if len(all_sinks) == 1 and file_sinks:
+            rec.save(str(dash.save_path), write_footer=footer)
+        elif len(all_sinks) == 1:
+            rec.connect_grpc(proxy_url(dash.viewer.grpc_port))
+        elif all_sinks:
+            rec.set_sinks(*all_sinks)
+    except (RuntimeError, OSError) as exc:   # the SDK's file sink raises RuntimeError
+        raise ViewerError(f"cannot write {save}: {exc}") from exc
     dash.sinks = sinks
     return dash

@@ -442,6 +442,16 @@ def test_replay_save_where_nothing_can_be_written(demo, tmp_path, where):
     _assert_one_error_line(res.exit_code, res.stderr, "cannot write")
 
 
+@pytest.mark.parametrize("where", ["/proc/vtvl.rrd", "{dir}"])
+def test_sim_save_that_cannot_be_written_is_refused_before_flying(tmp_path, where):
+    """Was: the SDK's RuntimeError as a traceback, after the flight."""
+    tlog = tmp_path / "flight.tlog"
+    res = _vtvl("sim", "--headless", "--scenario", "hover", "--duration", "0.2", "--tlog",
+                tlog, "--save", where.format(dir=tmp_path))
+    _assert_one_error_line(res.exit_code, res.stderr, "--save")
+    assert not tlog.exists()       # refused before anything flew
+
+
 def test_replay_save_never_overwrites_the_log_or_another_non_recording(demo, tmp_path):
     """Was: ``--save flight.tlog`` replaced the flight log with the recording."""
     tlog, _clean, _spans = demo
