@@ -217,9 +217,7 @@ def _open_view(save: Path, web: bool):
 def _save_from_tlog(tlog: Path, save: Path) -> None:
     """A headless run's recording: the tlog replayed into an .rrd (batch, fast)."""
     from groundstation.dashboard.replay import replay_tlog
-    from groundstation.dashboard.viewer import open_dashboard
-
-    from groundstation.dashboard.viewer import ViewerError
+    from groundstation.dashboard.viewer import ViewerError, open_dashboard
 
     try:
         dash = open_dashboard(save=save, viewer=False, footer=True)
