@@ -15,11 +15,16 @@ resume, progress callbacks and both protocols behind one API.
   size equals the vehicle's and, over FTP, its CRC-32 equals CalcFileCRC32's.
 * Log names on the vehicle are ``/logs/NNNNN.tlog``; the number is the LOG_* id
   (README "On-board logs").
+* Failures: :class:`LogRefused` when the vehicle answered no (an FTP NAK, with its error
+  and errno; LOG_DATA without data), a plain :class:`LogDownloadError` otherwise (no
+  answer, a file that does not add up). A session the vehicle closed while idle is
+  opened again and the download continues.
 """
 
 from __future__ import annotations
 
 import collections
+import math
 import os
 import re
 import time
@@ -36,6 +41,10 @@ LOG_DIR = "/logs"
 LOG_DATA_LEN = 90
 _NAME_RE = re.compile(r"^(\d{1,5})\.tlog$")
 _SEQ_WINDOW = 4096
+SESSION_REOPENS = 2   # a download opens its file again at most this often (session expired)
+#: the slowest CalcFileCRC32 waited for [bytes/s of the file] (the SIL vehicle sums
+#: 128 MB per simulated second, the SITL about 100 MB/s, an SD card a few MB/s)
+CRC_RATE_FLOOR_BYTES_S = 4 * 1024 * 1024
 
 Progress = Callable[[int, int], None]
 
@@ -44,14 +53,40 @@ class LogDownloadError(LinkError):
     """A listing, download or delete failed (the message says why, in one line)."""
 
 
-class FtpNak(LogDownloadError):
-    def __init__(self, op: str, err: int, detail: str = "") -> None:
+class LogRefused(LogDownloadError):
+    """The vehicle answered, and the answer was no (an FTP NAK, LOG_DATA with no data):
+    not a silent link. The CLI exits 3 for it, 4 for the other failures."""
+
+
+#: what the user can do about an FTP error (appended to the message)
+_NAK_HINTS = {
+    Err.NO_SESSIONS_AVAILABLE: " (every FTP session of the vehicle is in use by another "
+                               "client; an idle one is closed after a few seconds: try "
+                               "again)",
+    Err.INVALID_SESSION: " (the vehicle closed the session: idle too long?)",
+}
+
+
+class FtpNak(LogRefused):
+    """An FTP request answered with NAK ``err`` (``errno_`` for FailErrno)."""
+
+    def __init__(self, op: str, err: int, detail: str = "", errno_: int | None = None) -> None:
         self.err = err
+        self.errno_value = errno_
         try:
             name = Err(err).name
         except ValueError:
             name = f"error {err}"
-        super().__init__(f"FTP {op}: {name}{detail}")
+        if err == Err.FAIL_ERRNO and errno_:
+            name += f" (errno {errno_}: {os.strerror(errno_)})"
+        super().__init__(f"FTP {op}: {name}{detail}{_NAK_HINTS.get(err, '')}")
+
+    @classmethod
+    def of(cls, op: str, r: FtpPacket) -> FtpNak:
+        """The exception for NAK packet ``r``."""
+        err = r.error or Err.FAIL
+        errno_ = r.data[1] if err == Err.FAIL_ERRNO and len(r.data) > 1 else None
+        return cls(op, err, errno_=errno_)
 
 
 @dataclass(frozen=True)
@@ -153,13 +188,14 @@ class FtpClient:
                     r = self.inbox.popleft()
                     if r.seq == (seq + 1) & 0xFFFF and r.req_opcode == op:
                         return r
-        raise LogDownloadError(f"FTP {Op(op).name}: no answer from the vehicle after "
+        name = Op(op).name if op in Op._value2member_map_ else f"opcode {op}"
+        raise LogDownloadError(f"FTP {name}: no answer from the vehicle after "
                                f"{retries + 1} tries")
 
     @staticmethod
     def _check(r: FtpPacket, what: str) -> FtpPacket:
         if r.opcode == Op.NAK:
-            raise FtpNak(what, r.error or Err.FAIL)
+            raise FtpNak.of(what, r)
         return r
 
     def list_dir(self, path: str) -> list[tuple[str, str, int]]:
@@ -171,7 +207,7 @@ class FtpClient:
             if r.opcode == Op.NAK:
                 if r.error == Err.EOF:
                     return out
-                raise FtpNak(f"list {path}", r.error or Err.FAIL)
+                raise FtpNak.of(f"list {path}", r)
             items = [i for i in r.data.split(b"\0") if i]
             if not items:
                 return out
@@ -194,9 +230,15 @@ class FtpClient:
         except LogDownloadError:
             pass   # the server drops idle sessions on the next reset; nothing to lose
 
-    def crc32(self, path: str) -> int:
+    def crc32(self, path: str, size_bytes: int = 0) -> int:
+        """CalcFileCRC32 of ``path``. The vehicle sums it across its loop steps and
+        answers when done: a file of ``size_bytes`` is waited for as long as
+        :data:`CRC_RATE_FLOOR_BYTES_S` needs (the retries meanwhile are answered once)."""
+        per_try_s = max(self.timeout_s, 5.0)
+        extra = math.ceil(size_bytes / CRC_RATE_FLOOR_BYTES_S / per_try_s)
         r = self._check(self.request(Op.CALC_FILE_CRC32, data=path.encode(),
-                                     timeout_s=max(self.timeout_s, 5.0)), f"crc {path}")
+                                     timeout_s=per_try_s, retries=self.retries + extra),
+                        f"crc {path}")
         return int.from_bytes(r.data[:4], "little")
 
     def remove(self, path: str) -> None:
@@ -232,10 +274,10 @@ class FtpClient:
                     if r.opcode == Op.NAK:
                         if r.error == Err.EOF:
                             if have < size:
-                                raise LogDownloadError(
+                                raise LogRefused(
                                     f"FTP burst read: end of file at {have} of {size} bytes")
                             return have
-                        raise FtpNak("burst read", r.error or Err.FAIL)
+                        raise FtpNak.of("burst read", r)
                     if r.offset == have and r.size:
                         data = r.data[:min(r.size, size - have)]
                         sink.write(data)
@@ -338,8 +380,8 @@ class LogProtocolClient:
                                 progress(have, size)
                             again = have >= size
                         elif m.count == 0 and m.ofs <= have:
-                            raise LogDownloadError(f"LOG_DATA: the vehicle has no data at "
-                                                   f"offset {m.ofs} of log {log.id}")
+                            raise LogRefused(f"LOG_DATA: the vehicle has no data at "
+                                             f"offset {m.ofs} of log {log.id}")
                         elif m.ofs > have and synced:
                             again = True   # a LOG_DATA was lost: ask from the gap
                         # ofs > have before the new stream started: old packets in flight
@@ -448,7 +490,8 @@ class LogDownloader:
                 if progress is not None:
                     progress(have, size)
                 if proto == "ftp":
-                    have = self.ftp.read_into(session, size, have, sink, progress)
+                    have, session = self._ftp_read(f"{LOG_DIR}/{log.name}", session, size,
+                                                   have, sink, progress)
                 else:
                     have = self.logp.read_into(RemoteLog(log.id, log.name, size,
                                                          log.time_utc), have, sink, progress)
@@ -461,7 +504,7 @@ class LogDownloader:
         if got != size:
             raise LogDownloadError(f"{log.name}: {got} bytes on disk, the vehicle has {size}")
         if proto == "ftp":
-            remote = self.ftp.crc32(f"{LOG_DIR}/{log.name}")
+            remote = self.ftp.crc32(f"{LOG_DIR}/{log.name}", size)
             crc = 0
             with open(part, "rb") as fh:
                 while chunk := fh.read(1 << 20):
@@ -475,6 +518,20 @@ class LogDownloader:
         return DownloadResult(RemoteLog(log.id, log.name, size, log.time_utc), out, proto,
                               size, start, size - start, time.monotonic() - t0, crc,
                               self.ftp.retried + self.logp.retried - retried0)
+
+    def _ftp_read(self, path: str, session: int, size: int, have: int, sink: Any,
+                  progress: Progress | None) -> tuple[int, int]:
+        """Burst-read to ``size``; a session the vehicle closed meanwhile (idle while the
+        link was down) is opened again and the read continues: (new length, session)."""
+        for reopen in range(SESSION_REOPENS + 1):
+            try:
+                return self.ftp.read_into(session, size, have, sink, progress), session
+            except FtpNak as exc:
+                if exc.err != Err.INVALID_SESSION or reopen == SESSION_REOPENS:
+                    raise
+                have = sink.tell()
+                session, _size = self.ftp.open_ro(path)
+        raise AssertionError("unreachable")
 
     def delete(self, which: int | str) -> RemoteLog:
         """Remove one log (FTP RemoveFile; LOG_* can only erase everything)."""
@@ -498,5 +555,5 @@ class LogDownloader:
         return len(before) - len(after)
 
 
-__all__ = ["LogDownloader", "LogDownloadError", "RemoteLog", "DownloadResult", "FtpClient",
-           "LogProtocolClient", "parse_which", "log_name"]
+__all__ = ["LogDownloader", "LogDownloadError", "LogRefused", "FtpNak", "RemoteLog",
+           "DownloadResult", "FtpClient", "LogProtocolClient", "parse_which", "log_name"]

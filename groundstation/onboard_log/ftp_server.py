@@ -3,42 +3,68 @@
 Supported opcodes: TerminateSession (1), ResetSessions (2), ListDirectory (3),
 OpenFileRO (4), ReadFile (5), RemoveFile (8), CalcFileCRC32 (14), BurstReadFile (15).
 Everything else is answered with NAK UnknownCommand. Paths are relative to the card
-root (``/logs/00001.tlog``); a path that leaves the root is FileNotFound.
+root (``/logs/00001.tlog``) and pass :meth:`SdCard.confine <.card.SdCard.confine>` (the
+firmware's rule too): a path that does not exist, climbs (``..``) or resolves out of the
+card is FileNotFound, any other failure FailErrno with its errno (ELOOP for a symlink
+loop, EFBIG for a file over 4 GiB); no path bytes raise out of the server.
 
 * Replies carry ``seq = request seq + 1``; a repeated request (same seq and opcode: the
   client retried because our reply was lost) gets the same reply again, not a second
   execution (a retried RemoveFile does not fail with FileNotFound).
 * A session reads the file as it was at OpenFileRO (its size then), so a log that is
-  still growing downloads as a consistent prefix.
+  still growing downloads as a consistent prefix. A session nobody used for
+  :data:`SESSION_IDLE_TIMEOUT_US` of vehicle time (no request naming it, no burst on it)
+  is closed: a client that vanished (killed download, lost link) cannot hold the
+  :data:`MAX_SESSIONS` sessions for ever.
 * BurstReadFile streams up to :data:`BURST_BYTES` from the requested offset as ACK
   packets of up to 239 bytes, at most :attr:`FtpServer.packets_per_service` per
   service call (pacing: the firmware paces on free UART/USB buffer instead); the last
   packet of the burst has ``burst_complete = 1``. The client asks for the next burst
   from the first byte it is missing. A burst or read at or past the end is NAK EOF.
-* RemoveFile refuses (FileProtected) the log being written and anything while armed.
+* CalcFileCRC32 is summed over several service calls, :data:`CRC_BYTES_PER_SERVICE` at
+  a time (the vehicle loop keeps its heartbeat and telemetry on a 2 GiB log), and
+  answered when done; requests that arrive meanwhile wait (at most
+  :data:`QUEUE_LEN`, further ones are dropped and the client retries), as on the
+  firmware.
+* RemoveFile refuses (FileProtected) the log being written, ``/logs/LASTLOG.TXT`` (log
+  numbers are never reused) and anything while armed; it removes the entry named (a
+  symlink, not its target).
 """
 
 from __future__ import annotations
 
+import collections
 import errno
 import os
+import stat
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from pathlib import Path
+from typing import Any, BinaryIO
 
-from .card import SdCard
+from .card import LASTLOG, LOG_DIR, MAX_SERVED_BYTES, NAME_MAX_BYTES, SdCard, card_parts
 from .ftp_wire import DATA_MAX, Err, FtpPacket, Op, ftp_crc32
 
 MAX_SESSIONS = 4
 BURST_BYTES = 64 * DATA_MAX        # one burst request streams at most this much
 PACKETS_PER_SERVICE = 16           # per service call (every 2 ms of vehicle time in SIL)
+CRC_BYTES_PER_SERVICE = 256 * 1024  # CalcFileCRC32 per service call (the firmware's too)
+SESSION_IDLE_TIMEOUT_US = 5_000_000  # a session unused this long [vehicle us] is closed
+QUEUE_LEN = 4                      # requests waiting behind a CalcFileCRC32
+#: errnos answered FileNotFound (the rest: FailErrno with the errno)
+_NOT_FOUND_ERRNOS = frozenset({errno.ENOENT, errno.ENOTDIR, errno.ENODEV})
+_SESSION_OPS = frozenset({Op.READ_FILE, Op.BURST_READ_FILE, Op.TERMINATE_SESSION})
+_PROTECTED_PATHS = frozenset({f"/{LOG_DIR}/{LASTLOG}".encode()})
+
+Who = tuple[int, int]
 
 
 @dataclass
 class _Session:
-    path: str
-    fh: Any
+    fh: BinaryIO
     size: int
+    last_us: int      # vehicle time of the last request naming it (or burst packet on it)
 
 
 @dataclass
@@ -47,7 +73,15 @@ class _Burst:
     seq: int          # seq of the next packet
     offset: int
     end: int
-    target: tuple[int, int]
+    target: Who
+
+
+@dataclass
+class _Crc:
+    req: FtpPacket
+    who: Who
+    fh: BinaryIO
+    crc: int = 0
 
 
 class FtpServer:
@@ -60,23 +94,31 @@ class FtpServer:
     mav : the generated MAVLink object to build messages with.
     remove_guard : ``remove_guard(host_path) -> str`` a reason to refuse a removal
         (the open log, armed) or "" to allow it.
+    now_us : the vehicle clock [us] (session expiry); default: the monotonic clock.
     """
 
     def __init__(self, card: SdCard, send: Callable[[Any], None], mav: Any,
-                 remove_guard: Callable[[os.PathLike], str] | None = None) -> None:
+                 remove_guard: Callable[[os.PathLike], str] | None = None,
+                 now_us: Callable[[], int] | None = None) -> None:
         self.card = card
         self._send = send
         self.mav = mav
         self.remove_guard = remove_guard
+        self._now_us = now_us or (lambda: time.monotonic_ns() // 1000)
         self.sessions: dict[int, _Session] = {}
         self.burst: _Burst | None = None
+        self.crc: _Crc | None = None
+        self._queue: collections.deque[tuple[FtpPacket, Who]] = collections.deque()
         self.packets_per_service = PACKETS_PER_SERVICE
-        self._last: tuple[int, int, tuple[int, int], bytes] | None = None  # seq, op, who, reply
+        self.crc_bytes_per_service = CRC_BYTES_PER_SERVICE
+        self._last: tuple[int, int, Who, bytes] | None = None  # seq, op, who, reply
         self.requests = 0
         self.packets_sent = 0
+        self.dropped_requests = 0
+        self.expired_sessions = 0
 
     # -- link --------------------------------------------------------------------------
-    def _emit(self, pkt: FtpPacket, target: tuple[int, int]) -> bytes:
+    def _emit(self, pkt: FtpPacket, target: Who) -> bytes:
         payload = pkt.pack()
         self._send(self.mav.file_transfer_protocol_encode(0, target[0], target[1],
                                                           list(payload)))
@@ -84,10 +126,27 @@ class FtpServer:
         return payload
 
     def handle(self, msg: Any) -> None:
-        """One FILE_TRANSFER_PROTOCOL message addressed to us."""
+        """One FILE_TRANSFER_PROTOCOL message addressed to us: run now, or queued while
+        a CalcFileCRC32 is being summed."""
         req = FtpPacket.unpack(msg.payload)
         who = (msg.get_srcSystem(), msg.get_srcComponent())
         self.requests += 1
+        self._touch(req)
+        if self.crc is None and not self._queue:
+            self._run(req, who)
+        elif len(self._queue) < QUEUE_LEN:
+            self._queue.append((req, who))
+        else:
+            self.dropped_requests += 1     # the client retries
+
+    def _touch(self, req: FtpPacket) -> None:
+        """A request naming a session keeps it alive (counted when it arrives, also
+        when it waits behind a CRC)."""
+        s = self.sessions.get(req.session)
+        if s is not None and req.opcode in _SESSION_OPS:
+            s.last_us = self._now_us()
+
+    def _run(self, req: FtpPacket, who: Who) -> None:
         last = self._last
         if (last is not None and last[0] == req.seq and last[1] == req.opcode
                 and last[2] == who and req.opcode != Op.BURST_READ_FILE):
@@ -96,14 +155,53 @@ class FtpServer:
             return
         reply = self._dispatch(req, who)
         if reply is not None:
-            reply.seq = (req.seq + 1) & 0xFFFF
-            reply.session = reply.session if reply.session else req.session
-            reply.req_opcode = req.opcode
-            payload = self._emit(reply, who)
-            self._last = (req.seq, req.opcode, who, payload)
+            self._reply(req, who, reply)
+
+    def _reply(self, req: FtpPacket, who: Who, reply: FtpPacket) -> None:
+        reply.seq = (req.seq + 1) & 0xFFFF
+        reply.session = reply.session if reply.session else req.session
+        reply.req_opcode = req.opcode
+        payload = self._emit(reply, who)
+        self._last = (req.seq, req.opcode, who, payload)
 
     def service(self) -> None:
-        """Send the next packets of an active burst."""
+        """Every vehicle step: expire idle sessions, sum a slice of a CRC, send the next
+        packets of a burst, run the requests that waited."""
+        self._expire(self._now_us())
+        if self.crc is not None:
+            self._step_crc()
+        self._step_burst()
+        while self.crc is None and self._queue:
+            self._run(*self._queue.popleft())
+
+    def _expire(self, now_us: int) -> None:
+        for sid, s in list(self.sessions.items()):
+            if self.burst is not None and self.burst.session == sid:
+                continue
+            if now_us < s.last_us:
+                s.last_us = now_us       # the clock stepped back: count from now
+            elif now_us - s.last_us >= SESSION_IDLE_TIMEOUT_US:
+                self._close_session(sid)
+                self.expired_sessions += 1
+
+    def _step_crc(self) -> None:
+        c = self.crc
+        try:
+            chunk = c.fh.read(self.crc_bytes_per_service)
+        except OSError as exc:
+            self._finish_crc(self._os_nak(exc))
+            return
+        if chunk:
+            c.crc = ftp_crc32(chunk, c.crc)
+            return
+        self._finish_crc(self._ack(c.crc.to_bytes(4, "little")))
+
+    def _finish_crc(self, reply: FtpPacket) -> None:
+        c, self.crc = self.crc, None
+        c.fh.close()
+        self._reply(c.req, c.who, reply)
+
+    def _step_burst(self) -> None:
         b = self.burst
         if b is None:
             return
@@ -111,6 +209,7 @@ class FtpServer:
         if s is None:
             self.burst = None
             return
+        s.last_us = self._now_us()
         for _ in range(self.packets_per_service):
             n = min(DATA_MAX, b.end - b.offset)
             try:
@@ -146,18 +245,24 @@ class FtpServer:
         data = bytes([err, errno_ & 0xFF]) if err == Err.FAIL_ERRNO else bytes([err])
         return FtpPacket(seq, session, Op.NAK, len(data), req, 1 if burst else 0, offset, data)
 
-    def _path(self, req: FtpPacket) -> str:
-        return req.data[:req.size].split(b"\0", 1)[0].decode("utf-8", "replace")
+    @classmethod
+    def _os_nak(cls, exc: OSError, session: int = 0) -> FtpPacket:
+        """The NAK for a failed card operation: FileNotFound, or FailErrno + errno."""
+        if exc.errno in _NOT_FOUND_ERRNOS:
+            return cls._nak(Err.FILE_NOT_FOUND, session=session)
+        return cls._nak(Err.FAIL_ERRNO, exc.errno or errno.EIO, session)
 
-    def _dispatch(self, req: FtpPacket, who: tuple[int, int]) -> FtpPacket | None:
+    @staticmethod
+    def _path(req: FtpPacket) -> bytes:
+        """The request's path: its data up to the first NUL, bytes as sent."""
+        return req.data[:req.size].split(b"\0", 1)[0]
+
+    def _dispatch(self, req: FtpPacket, who: Who) -> FtpPacket | None:
         op = req.opcode
         if op == Op.TERMINATE_SESSION:
-            s = self.sessions.pop(req.session, None)
-            if s is None:
+            if req.session not in self.sessions:
                 return self._nak(Err.INVALID_SESSION)
-            s.fh.close()
-            if self.burst is not None and self.burst.session == req.session:
-                self.burst = None
+            self._close_session(req.session)
             return self._ack(session=req.session)
         if op == Op.RESET_SESSIONS:
             self.reset()
@@ -169,46 +274,38 @@ class FtpServer:
         if op == Op.READ_FILE:
             return self._read(req)
         if op == Op.BURST_READ_FILE:
-            s = self.sessions.get(req.session)
-            if s is None:
-                return self._nak(Err.INVALID_SESSION)
-            if req.offset >= s.size:
-                return self._nak(Err.EOF, session=req.session, offset=req.offset)
-            self.burst = _Burst(req.session, (req.seq + 1) & 0xFFFF, req.offset,
-                                min(s.size, req.offset + BURST_BYTES), who)
-            self.service()     # the first packets go out at once
-            return None
+            return self._start_burst(req, who)
         if op == Op.CALC_FILE_CRC32:
-            return self._crc(req)
+            return self._start_crc(req, who)
         if op == Op.REMOVE_FILE:
             return self._remove(req)
         return self._nak(Err.UNKNOWN_COMMAND)
 
-    def reset(self) -> None:
-        for s in self.sessions.values():
+    def _close_session(self, sid: int) -> None:
+        s = self.sessions.pop(sid, None)
+        if s is not None:
             s.fh.close()
-        self.sessions.clear()
+        if self.burst is not None and self.burst.session == sid:
+            self.burst = None
+
+    def reset(self) -> None:
+        for sid in list(self.sessions):
+            self._close_session(sid)
         self.burst = None
+        if self.crc is not None:
+            self.crc.fh.close()
+            self.crc = None
+        self._queue.clear()
 
     def _list(self, req: FtpPacket) -> FtpPacket:
-        p = self.card.resolve(self._path(req))
-        if p is None or not self.card.present():
-            return self._nak(Err.FILE_NOT_FOUND)
         try:
-            entries = sorted(os.scandir(p), key=lambda e: e.name)
-        except FileNotFoundError:
-            return self._nak(Err.FILE_NOT_FOUND)
+            real = self.card.confine(self._path(req))
+            entries = sorted(os.scandir(real), key=lambda e: e.name)
         except OSError as exc:
-            return self._nak(Err.FAIL_ERRNO, exc.errno or errno.EIO)
+            return self._os_nak(exc)
         out = bytearray()
         for e in entries[req.offset:]:
-            try:
-                if e.is_dir():
-                    item = b"D" + e.name.encode() + b"\0"
-                else:
-                    item = b"F" + e.name.encode() + b"\t" + str(e.stat().st_size).encode() + b"\0"
-            except OSError:
-                item = b"S\0"
+            item = self._list_item(e)
             if len(out) + len(item) > DATA_MAX:
                 break
             out += item
@@ -216,19 +313,33 @@ class FtpServer:
             return self._nak(Err.EOF, offset=req.offset)
         return self._ack(bytes(out), offset=req.offset)
 
+    def _list_item(self, e: os.DirEntry[bytes]) -> bytes:
+        """One listing entry: ``D<name>``, ``F<name>\\t<size>`` or ``S`` (skipped: a name
+        over :data:`~.card.NAME_MAX_BYTES`, a link out of the card, a loop, anything
+        that is neither a regular file nor a directory)."""
+        name = e.name
+        if len(name) > NAME_MAX_BYTES or (e.is_symlink() and not self.card.inside(e.path)):
+            return b"S\0"
+        try:
+            st = e.stat()
+        except OSError:
+            return b"S\0"
+        if stat.S_ISDIR(st.st_mode):
+            return b"".join((b"D", name, b"\0"))
+        if stat.S_ISREG(st.st_mode):
+            size = str(min(st.st_size, MAX_SERVED_BYTES)).encode()
+            return b"".join((b"F", name, b"\t", size, b"\0"))
+        return b"S\0"
+
     def _open(self, req: FtpPacket) -> FtpPacket:
-        p = self.card.resolve(self._path(req))
-        if p is None or not self.card.present() or not p.is_file():
-            return self._nak(Err.FILE_NOT_FOUND)
         free = next((i for i in range(MAX_SESSIONS) if i not in self.sessions), None)
         if free is None:
             return self._nak(Err.NO_SESSIONS_AVAILABLE)
         try:
-            fh = open(p, "rb")  # noqa: SIM115 - held by the session
-            size = os.fstat(fh.fileno()).st_size
+            fh, size = self.card.open_read(self._path(req))
         except OSError as exc:
-            return self._nak(Err.FAIL_ERRNO, exc.errno or errno.EIO)
-        self.sessions[free] = _Session(str(p), fh, size)
+            return self._os_nak(exc)
+        self.sessions[free] = _Session(fh, size, self._now_us())
         return FtpPacket(0, free, Op.ACK, 4, 0, 0, 0, size.to_bytes(4, "little"))
 
     def _read(self, req: FtpPacket) -> FtpPacket:
@@ -245,30 +356,50 @@ class FtpServer:
             return self._nak(Err.FAIL_ERRNO, exc.errno or errno.EIO, req.session)
         return self._ack(data, req.session, req.offset)
 
-    def _crc(self, req: FtpPacket) -> FtpPacket:
-        p = self.card.resolve(self._path(req))
-        if p is None or not p.is_file():
-            return self._nak(Err.FILE_NOT_FOUND)
-        crc = 0
+    def _start_burst(self, req: FtpPacket, who: Who) -> FtpPacket | None:
+        s = self.sessions.get(req.session)
+        if s is None:
+            return self._nak(Err.INVALID_SESSION)
+        if req.offset >= s.size:
+            return self._nak(Err.EOF, session=req.session, offset=req.offset)
+        # a new burst replaces the running one
+        self.burst = _Burst(req.session, (req.seq + 1) & 0xFFFF, req.offset,
+                            min(s.size, req.offset + BURST_BYTES), who)
+        self._step_burst()     # the first packets go out at once
+        return None
+
+    def _start_crc(self, req: FtpPacket, who: Who) -> FtpPacket | None:
+        """Open the file; the CRC is summed by :meth:`service` and answered when done."""
         try:
-            with open(p, "rb") as fh:
-                while chunk := fh.read(1 << 20):
-                    crc = ftp_crc32(chunk, crc)
+            fh, _size = self.card.open_read(self._path(req))
         except OSError as exc:
-            return self._nak(Err.FAIL_ERRNO, exc.errno or errno.EIO)
-        return self._ack(crc.to_bytes(4, "little"))
+            return self._os_nak(exc)
+        self.crc = _Crc(req, who, fh)
+        return None
 
     def _remove(self, req: FtpPacket) -> FtpPacket:
-        p = self.card.resolve(self._path(req))
-        if p is None or not p.is_file():
+        path = self._path(req)
+        try:
+            entry = self.card.confine_entry(path)
+            st = os.stat(entry)
+            protected = b"/" + b"/".join(card_parts(path)) in _PROTECTED_PATHS
+        except OSError as exc:
+            return self._os_nak(exc)
+        if not stat.S_ISREG(st.st_mode):
             return self._nak(Err.FILE_NOT_FOUND)
-        if self.remove_guard is not None and self.remove_guard(p):
+        if protected or self._remove_refused(entry):
             return self._nak(Err.FILE_PROTECTED)
         try:
-            os.remove(p)
+            os.remove(entry)
         except OSError as exc:
-            return self._nak(Err.FAIL_ERRNO, exc.errno or errno.EIO)
+            return self._os_nak(exc)
         return self._ack()
 
+    def _remove_refused(self, entry: bytes) -> bool:
+        """The guard refuses the entry named (as the firmware: by its name)."""
+        return self.remove_guard is not None and bool(
+            self.remove_guard(Path(os.fsdecode(entry))))
 
-__all__ = ["FtpServer", "BURST_BYTES", "MAX_SESSIONS"]
+
+__all__ = ["FtpServer", "BURST_BYTES", "MAX_SESSIONS", "CRC_BYTES_PER_SERVICE",
+           "SESSION_IDLE_TIMEOUT_US"]

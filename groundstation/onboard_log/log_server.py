@@ -10,6 +10,11 @@
   at most :attr:`LogServer.packets_per_service` per service call. A request at or
   past the end (or for an unknown id) answers one LOG_DATA with count 0. A new
   request replaces the running one (that is how a client asks for a missing range).
+* Ids are 1..65535 (LOG_ENTRY's id is 16-bit and 0 means "no logs"): a file numbered 0
+  or above 65535 is neither listed nor counted in ``num_logs``. A file is opened through
+  :meth:`SdCard.open_read <.card.SdCard.open_read>`, the FTP server's rule: a log that is a
+  symlink out of the card is not there. ``time_utc`` outside 32 bits is 0 (unknown),
+  a size over 4 GiB is listed as 0xFFFFFFFF and not served (LOG_DATA count 0).
 * LOG_REQUEST_END stops a transfer.
 * LOG_ERASE deletes every log except the one being written; refused while armed
   (STATUSTEXT). There is no acknowledgement in the protocol: list again to see.
@@ -22,10 +27,22 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from .card import SdCard
+from .card import LOG_DIR, MAX_SERVED_BYTES, LogFile, SdCard
 
 LOG_DATA_LEN = 90
 PACKETS_PER_SERVICE = 16
+MAX_LOG_ID = 0xFFFF
+_U32_MAX = 0xFFFF_FFFF
+
+
+def _addressable(f: LogFile) -> bool:
+    return 1 <= f.number <= MAX_LOG_ID
+
+
+def _time_utc(mtime_s: float) -> int:
+    """LOG_ENTRY.time_utc [s]: the file's mtime, 0 (unknown) outside 32 bits."""
+    t = int(mtime_s)
+    return t if 0 <= t <= _U32_MAX else 0
 
 
 @dataclass
@@ -63,16 +80,17 @@ class LogServer:
             self._erase()
 
     def _list(self, start: int, end: int) -> None:
-        logs = self.card.list_logs()
+        logs = [f for f in self.card.list_logs() if _addressable(f)]
         self._entries.clear()
         if not logs:
             self._entries.append(self.mav.log_entry_encode(0, 0, 0, 0, 0))
             return
         last = logs[-1].number
+        count = min(len(logs), MAX_LOG_ID)
         for f in logs:
-            if start <= f.number <= end and f.number <= 0xFFFF:
+            if start <= f.number <= end:
                 self._entries.append(self.mav.log_entry_encode(
-                    f.number, len(logs), last, int(f.mtime_s), f.size))
+                    f.number, count, last, _time_utc(f.mtime_s), min(f.size, MAX_SERVED_BYTES)))
 
     def _end(self) -> None:
         if self.transfer is not None:
@@ -81,22 +99,31 @@ class LogServer:
 
     def _request(self, log_id: int, ofs: int, count: int) -> None:
         self._end()
-        f = self.card.find(log_id)
-        if f is None:
-            self._send(self.mav.log_data_encode(log_id, ofs, 0, [0] * LOG_DATA_LEN))
+        opened = self._open(log_id)
+        if opened is None:
+            self._no_data(log_id, ofs)
             return
-        try:
-            fh = open(f.path, "rb")  # noqa: SIM115 - held by the transfer
-        except OSError:
-            self._send(self.mav.log_data_encode(log_id, ofs, 0, [0] * LOG_DATA_LEN))
-            return
-        end = min(f.size, ofs + count)
+        fh, size = opened
+        end = min(size, ofs + count)
         if ofs >= end:
             fh.close()
-            self._send(self.mav.log_data_encode(log_id, ofs, 0, [0] * LOG_DATA_LEN))
+            self._no_data(log_id, ofs)
             return
         self.transfer = _Transfer(log_id, fh, ofs, end)
         self.service()
+
+    def _open(self, log_id: int) -> tuple[Any, int] | None:
+        """The log's file and its size now, or None (no such log, not servable)."""
+        f = self.card.find(log_id) if 1 <= log_id <= MAX_LOG_ID else None
+        if f is None:
+            return None
+        try:
+            return self.card.open_read(f"/{LOG_DIR}/{f.name}")
+        except OSError:
+            return None
+
+    def _no_data(self, log_id: int, ofs: int) -> None:
+        self._send(self.mav.log_data_encode(log_id, ofs, 0, [0] * LOG_DATA_LEN))
 
     def _erase(self) -> None:
         reason = self.erase_guard() if self.erase_guard is not None else ""

@@ -74,7 +74,8 @@ class OnboardLog:
         self._reported_drops = 0
         self._reported_state: CardState | None = None
         self._next_repeat_us = 0
-        self.ftp = FtpServer(card, self._link_send, protocol.mav, self._remove_refusal)
+        self.ftp = FtpServer(card, self._link_send, protocol.mav, self._remove_refusal,
+                             now_us=protocol.now_us)
         self.logs = LogServer(card, self._link_send, protocol.mav,
                               erase_guard=self._erase_refusal,
                               is_open=lambda name: name == self.logger.current,

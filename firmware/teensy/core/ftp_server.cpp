@@ -35,11 +35,24 @@ Packet Packet::unpack(const uint8_t* p) {
     return k;
 }
 
-uint32_t crc32part(const uint8_t* data, size_t len, uint32_t crc) {
-    for (size_t i = 0; i < len; ++i) {
-        crc ^= data[i];
-        for (int b = 0; b < 8; ++b) crc = (crc >> 1) ^ (0xEDB88320u & (0u - (crc & 1u)));
+namespace {
+// CRC-32 of every byte value (1 KiB of flash): a byte per lookup, not a bit per step --
+// a 2 GiB log is summed in seconds, not a minute.
+struct Crc32Table {
+    uint32_t v[256];
+    constexpr Crc32Table() : v() {
+        for (uint32_t i = 0; i < 256; ++i) {
+            uint32_t c = i;
+            for (int b = 0; b < 8; ++b) c = (c >> 1) ^ (0xEDB88320u & (0u - (c & 1u)));
+            v[i] = c;
+        }
     }
+};
+constexpr Crc32Table kCrc32Table{};
+}  // namespace
+
+uint32_t crc32part(const uint8_t* data, size_t len, uint32_t crc) {
+    for (size_t i = 0; i < len; ++i) crc = kCrc32Table.v[(crc ^ data[i]) & 0xFFu] ^ (crc >> 8);
     return crc;
 }
 
@@ -55,9 +68,33 @@ const char* base_name(const char* path) {
     const char* slash = std::strrchr(path, '/');
     return slash ? slash + 1 : path;
 }
+constexpr const char* kProtectedPath = "/logs/LASTLOG.TXT";   // log numbers are never reused
 }  // namespace
 
+void FtpServer::touch(const uint8_t* payload) {
+    const uint8_t session = payload[2], op = payload[3];
+    const bool names_session =
+        op == ftp::kReadFile || op == ftp::kBurstReadFile || op == ftp::kTerminateSession;
+    if (names_session && session < ftp::kMaxSessions && sessions_[session].open) {
+        sessions_[session].last_us = now_us_;
+    }
+}
+
+void FtpServer::expire() {
+    for (uint8_t s = 0; s < ftp::kMaxSessions; ++s) {
+        Session& ss = sessions_[s];
+        if (!ss.open || (burst_.active && burst_.session == s)) continue;
+        if (now_us_ < ss.last_us) {
+            ss.last_us = now_us_;   // the clock stepped back (SITL: wall -> simulation)
+        } else if (now_us_ - ss.last_us >= ftp::kSessionIdleTimeoutUs) {
+            close_session(s);
+            ++expired_sessions_;
+        }
+    }
+}
+
 bool FtpServer::on_request(const uint8_t* payload, uint8_t sys, uint8_t comp) {
+    touch(payload);   // on arrival: a request waiting behind a CRC keeps its session
     if (pending_count_ == kQueue) return false;
     Pending& p = queue_[(pending_head_ + pending_count_) % kQueue];
     std::memcpy(p.payload, payload, kPayloadLen);
@@ -77,6 +114,14 @@ Packet FtpServer::nak(uint8_t err, int errno_value) {
         r.size = 2;
     }
     return r;
+}
+
+Packet FtpServer::card_nak(int card_error) {
+    if (card_error == card_err::kNotFound || card_error == card_err::kNoDevice ||
+        card_error == card_err::kNotDir) {
+        return nak(ftp::kErrFileNotFound);
+    }
+    return nak(ftp::kErrFailErrno, -card_error);
 }
 
 Packet FtpServer::ack() {
@@ -108,25 +153,28 @@ void FtpServer::reply(LogLinkOut& out, const Packet& req, Packet& r, uint8_t sys
 }
 
 bool FtpServer::path_of(const Packet& req, char* out, size_t len) {
+    // "/" + the non-empty, non-"." components joined by "/" ("/" for none); false for a
+    // ".." component (the path must stay inside the card)
     size_t n = 0;
-    while (n < req.size && req.data[n] != 0 && n + 1 < len) {
-        out[n] = static_cast<char>(req.data[n]);
-        ++n;
+    while (n < req.size && req.data[n] != 0) ++n;
+    const uint8_t* d = req.data;
+    size_t o = 0;
+    for (size_t i = 0; i < n;) {
+        while (i < n && d[i] == '/') ++i;
+        size_t e = i;
+        while (e < n && d[e] != '/') ++e;
+        const size_t c = e - i;
+        if (c == 2 && d[i] == '.' && d[i + 1] == '.') return false;
+        if (c > 0 && !(c == 1 && d[i] == '.')) {
+            if (o + c + 2 > len) return false;
+            out[o++] = '/';
+            std::memcpy(out + o, d + i, c);
+            o += c;
+        }
+        i = e;
     }
-    out[n] = '\0';
-    // no component may be ".." (the path must stay inside the card)
-    const char* p = out;
-    while (*p) {
-        while (*p == '/') ++p;
-        const char* e = p;
-        while (*e && *e != '/') ++e;
-        if (e - p == 2 && p[0] == '.' && p[1] == '.') return false;
-        p = e;
-    }
-    if (n == 0) {
-        out[0] = '/';
-        out[1] = '\0';
-    }
+    if (o == 0) out[o++] = '/';
+    out[o] = '\0';
     return true;
 }
 
@@ -158,8 +206,7 @@ void FtpServer::list_dir(const Packet& req, Packet& r) {
         const int got = card_.entry(path, i, e);
         if (got < 0) {
             if (len == 0) {
-                r = got == card_err::kNotFound ? nak(ftp::kErrFileNotFound)
-                                               : nak(ftp::kErrFailErrno, -got);
+                r = card_nak(got);
                 return;
             }
             break;
@@ -167,7 +214,9 @@ void FtpServer::list_dir(const Packet& req, Packet& r) {
         if (got == 0) break;
         char item[CardEntry::kNameLen + 16];
         TextBuilder b(item, sizeof(item));
-        if (e.dir) {
+        if (e.skip) {
+            b.str("S");
+        } else if (e.dir) {
             b.str("D").str(e.name);
         } else {
             b.str("F").str(e.name).str("\t").integer(e.size);
@@ -186,13 +235,6 @@ void FtpServer::list_dir(const Packet& req, Packet& r) {
 }
 
 void FtpServer::open_ro(const Packet& req, Packet& r) {
-    char path[ftp::kDataMax + 2];
-    uint32_t size = 0;
-    if (!path_of(req, path, sizeof(path)) || !card_.present() ||
-        card_.stat_file(path, &size) != 1) {
-        r = nak(ftp::kErrFileNotFound);
-        return;
-    }
     int free = -1;
     for (int s = 0; s < ftp::kMaxSessions && free < 0; ++s) {
         if (!sessions_[s].open) free = s;
@@ -201,14 +243,21 @@ void FtpServer::open_ro(const Packet& req, Packet& r) {
         r = nak(ftp::kErrNoSessions);
         return;
     }
+    char path[ftp::kDataMax + 2];
+    uint32_t size = 0;
+    if (!path_of(req, path, sizeof(path))) {
+        r = nak(ftp::kErrFileNotFound);
+        return;
+    }
     const int h = card_.open_read(path, &size);
     if (h < 0) {
-        r = nak(ftp::kErrFailErrno, -h);
+        r = card_nak(h);
         return;
     }
     sessions_[free].open = true;
     sessions_[free].handle = h;
     sessions_[free].size = size;
+    sessions_[free].last_us = now_us_;
     r = ack();
     r.session = static_cast<uint8_t>(free);
     r.size = 4;
@@ -245,29 +294,35 @@ void FtpServer::read(const Packet& req, Packet& r) {
 void FtpServer::remove(const Packet& req, Packet& r) {
     char path[ftp::kDataMax + 2];
     uint32_t size = 0;
-    if (!path_of(req, path, sizeof(path)) || card_.stat_file(path, &size) != 1) {
+    if (!path_of(req, path, sizeof(path))) {
         r = nak(ftp::kErrFileNotFound);
         return;
     }
+    const int st = card_.stat_file(path, &size);
+    if (st != 1) {
+        r = st < 0 ? card_nak(st) : nak(ftp::kErrFileNotFound);
+        return;
+    }
     const char* open = guard_.open_log_name();
-    if (guard_.armed() || (open != nullptr && std::strcmp(base_name(path), open) == 0)) {
+    if (std::strcmp(path, kProtectedPath) == 0 || guard_.armed() ||
+        (open != nullptr && std::strcmp(base_name(path), open) == 0)) {
         r = nak(ftp::kErrFileProtected);
         return;
     }
     const int rc = card_.remove(path);
-    r = rc < 0 ? nak(ftp::kErrFailErrno, -rc) : ack();
+    r = rc < 0 ? card_nak(rc) : ack();
 }
 
 bool FtpServer::start_crc(const Packet& req, Packet& r, uint8_t sys, uint8_t comp) {
     char path[ftp::kDataMax + 2];
     uint32_t size = 0;
-    if (!path_of(req, path, sizeof(path)) || card_.stat_file(path, &size) != 1) {
+    if (!path_of(req, path, sizeof(path))) {
         r = nak(ftp::kErrFileNotFound);
         return false;
     }
     const int h = card_.open_read(path, &size);
     if (h < 0) {
-        r = nak(ftp::kErrFailErrno, -h);
+        r = card_nak(h);
         return false;
     }
     crc_.active = true;
@@ -311,11 +366,12 @@ void FtpServer::step_crc(LogLinkOut& out, uint32_t bytes) {
 
 int FtpServer::step_burst(LogLinkOut& out, int budget) {
     while (budget > 0 && burst_.active && out.can_send()) {
-        const Session& s = sessions_[burst_.session];
+        Session& s = sessions_[burst_.session];
         if (!s.open) {
             burst_.active = false;
             break;
         }
+        s.last_us = now_us_;
         const uint32_t left = burst_.end - burst_.offset;
         const uint32_t n = left < ftp::kDataMax ? left : static_cast<uint32_t>(ftp::kDataMax);
         Packet p;
@@ -408,7 +464,9 @@ void FtpServer::run(LogLinkOut& out, const Pending& p) {
     reply(out, req, r, p.sys, p.comp);
 }
 
-void FtpServer::service(LogLinkOut& out, int max_packets, uint32_t crc_bytes) {
+void FtpServer::service(LogLinkOut& out, uint64_t now_us, int max_packets, uint32_t crc_bytes) {
+    now_us_ = now_us;
+    expire();
     int budget = max_packets;
     if (crc_.active) step_crc(out, crc_bytes);
     budget = step_burst(out, budget);

@@ -3,15 +3,21 @@
 //
 // Opcodes: TerminateSession 1, ResetSessions 2, ListDirectory 3, OpenFileRO 4,
 // ReadFile 5, RemoveFile 8, CalcFileCRC32 14, BurstReadFile 15; anything else NAK
-// UnknownCommand. Paths are relative to the card root; a ".." component is
-// FileNotFound. Replies carry seq = request seq + 1 (burst packets +1 each); a repeated
-// request (same seq, opcode and sender) gets the stored reply again without running
-// twice. A session reads the file as it was at OpenFileRO (its size then).
+// UnknownCommand. Paths are relative to the card root, bytes as sent up to the first
+// NUL; empty and "." components are dropped, a ".." component is FileNotFound, and the
+// card confines the rest (card.h): a card error ENOENT/ENOTDIR/ENODEV is FileNotFound,
+// any other FailErrno with its errno (ELOOP, EFBIG). RemoveFile refuses (FileProtected)
+// /logs/LASTLOG.TXT, the open log and anything while armed. Replies carry seq = request
+// seq + 1 (burst packets +1 each); a repeated request (same seq, opcode and sender) gets
+// the stored reply again without running twice. A session reads the file as it was at
+// OpenFileRO (its size then); a session no request named and no burst used for
+// kSessionIdleTimeoutUs of vehicle time is closed (a vanished client cannot hold them).
 //
 // Never in the fast loop: on_request() only queues the 251-byte payload; service() (the
 // background task) runs the requests, reads the card and sends at most max_packets
 // packets per call while the link has room. CalcFileCRC32 is computed over several
-// service() calls (crc_bytes_per_service) and answered when done.
+// service() calls (crc_bytes_per_service) and answered when done; requests wait in the
+// queue meanwhile (kQueue, further ones are dropped: the client retries).
 #pragma once
 
 #include <cstddef>
@@ -34,6 +40,7 @@ constexpr uint8_t kErrFail = 1, kErrFailErrno = 2, kErrInvalidSession = 4,
                   kErrFileProtected = 9, kErrFileNotFound = 10;
 constexpr uint32_t kBurstBytes = 64 * kDataMax;
 constexpr int kMaxSessions = 4;
+constexpr uint64_t kSessionIdleTimeoutUs = 5000000;   // SIL: SESSION_IDLE_TIMEOUT_US
 
 struct Packet {
     uint16_t seq = 0;
@@ -60,10 +67,12 @@ class FtpServer {
     // A FILE_TRANSFER_PROTOCOL payload addressed to us (queued; false when the queue is
     // full: the client retries).
     bool on_request(const uint8_t* payload, uint8_t src_system, uint8_t src_component);
-    void service(LogLinkOut& out, int max_packets, uint32_t crc_bytes);
+    // now_us: the vehicle clock (session expiry).
+    void service(LogLinkOut& out, uint64_t now_us, int max_packets, uint32_t crc_bytes);
     void reset();
 
     uint32_t requests() const { return requests_; }
+    uint32_t expired_sessions() const { return expired_sessions_; }
     uint32_t packets_sent() const { return packets_sent_; }
     bool busy() const { return pending_count_ > 0 || burst_.active || crc_.active; }
 
@@ -78,6 +87,7 @@ class FtpServer {
         bool open = false;
         int handle = -1;
         uint32_t size = 0;
+        uint64_t last_us = 0;   // the last request naming it, or burst packet on it
     };
     struct Burst {
         bool active = false;
@@ -100,8 +110,11 @@ class FtpServer {
     void emit(LogLinkOut& out, const ftp::Packet& pkt, uint8_t sys, uint8_t comp,
               uint8_t* stored = nullptr);
     static ftp::Packet nak(uint8_t err, int errno_value = 0);
+    static ftp::Packet card_nak(int card_error);
     static ftp::Packet ack();
     static bool path_of(const ftp::Packet& req, char* out, size_t len);
+    void touch(const uint8_t* payload);
+    void expire();
     void list_dir(const ftp::Packet& req, ftp::Packet& r);
     void open_ro(const ftp::Packet& req, ftp::Packet& r);
     void read(const ftp::Packet& req, ftp::Packet& r);
@@ -125,6 +138,8 @@ class FtpServer {
     uint8_t io_[4096];
     uint32_t requests_ = 0;
     uint32_t packets_sent_ = 0;
+    uint32_t expired_sessions_ = 0;
+    uint64_t now_us_ = 0;   // at the last service()
 };
 
 }  // namespace vtvl

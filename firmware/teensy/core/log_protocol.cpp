@@ -57,10 +57,12 @@ void LogProtocolServer::reset() {
     listing_ = list_pending_ = data_pending_ = end_pending_ = erase_pending_ = false;
 }
 
-bool LogProtocolServer::nth_log(uint32_t& dir_index, uint32_t& number, CardEntry& e) {
+bool LogProtocolServer::nth_log(uint32_t& dir_index, uint32_t& number, CardEntry& e,
+                                bool with_id) {
     for (;; ++dir_index) {
         if (card_.entry(kLogDir, dir_index, e) != 1) return false;
-        if (!e.dir && parse_log_name(e.name, number)) {
+        if (!e.dir && !e.skip && parse_log_name(e.name, number) &&
+            (!with_id || (number >= 1 && number <= kMaxLogId))) {
             ++dir_index;
             return true;
         }
@@ -107,7 +109,7 @@ void LogProtocolServer::service(LogLinkOut& out, int max_packets) {
             uint32_t number = 0;
             uint32_t i = 0;
             const char* open = guard_.open_log_name();
-            while (nth_log(i, number, e)) {
+            while (nth_log(i, number, e, false)) {
                 if (open != nullptr && std::strcmp(open, e.name) == 0) {
                     ++kept;
                     continue;
@@ -142,9 +144,9 @@ void LogProtocolServer::service(LogLinkOut& out, int max_packets) {
         last_log_ = 0;
         CardEntry e;
         uint32_t number = 0, i = 0;
-        while (nth_log(i, number, e)) {
+        while (nth_log(i, number, e, true) && num_logs_ < kMaxLogId) {
             ++num_logs_;
-            if (number > last_log_ && number <= 0xFFFF) last_log_ = static_cast<uint16_t>(number);
+            if (number > last_log_) last_log_ = static_cast<uint16_t>(number);
         }
         if (num_logs_ == 0) {
             listing_ = false;
@@ -155,11 +157,11 @@ void LogProtocolServer::service(LogLinkOut& out, int max_packets) {
     while (listing_ && budget > 0 && out.can_send()) {
         CardEntry e;
         uint32_t number = 0;
-        if (!nth_log(list_dir_index_, number, e)) {
+        if (!nth_log(list_dir_index_, number, e, true)) {
             listing_ = false;
             break;
         }
-        if (number >= list_start_ && number <= list_end_ && number <= 0xFFFF) {
+        if (number >= list_start_ && number <= list_end_) {
             out.send_log_entry(static_cast<uint16_t>(number), num_logs_, last_log_, e.mtime_s,
                                e.size);
             --budget;

@@ -7,6 +7,9 @@
 // * LOG_REQUEST_DATA(id, ofs, count) -> LOG_DATA(count <= 90) from ofs to ofs + count
 //   or the end of the file as it was at the request; a new request replaces the running
 //   one; at or past the end, or an unknown id: one LOG_DATA with count 0.
+// * Ids are 1..65535: a file numbered 0 or above is neither listed nor counted. Files
+//   are opened through the card (card.h): a link out of the card, or a file over 4 GiB,
+//   is not served (count 0). As groundstation/onboard_log/log_server.py.
 // * LOG_REQUEST_END stops; LOG_ERASE deletes every log but the open one, refused while
 //   armed (STATUSTEXT).
 //
@@ -25,6 +28,7 @@ namespace vtvl {
 class LogProtocolServer {
  public:
     static constexpr uint8_t kDataLen = 90;
+    static constexpr uint32_t kMaxLogId = 0xFFFF;   // LOG_ENTRY.id is 16-bit, 0 is "none"
 
     LogProtocolServer(Card& card, LogGuard& guard) : card_(card), guard_(guard) {}
 
@@ -36,8 +40,9 @@ class LogProtocolServer {
     void reset();
 
  private:
-    // the index-th /logs entry that is a log: its number; false past the end
-    bool nth_log(uint32_t& dir_index, uint32_t& number, CardEntry& e);
+    // the next /logs entry from dir_index that is a log (with_id: numbered 1..kMaxLogId,
+    // the ones LOG_* can name): its number; false past the end
+    bool nth_log(uint32_t& dir_index, uint32_t& number, CardEntry& e, bool with_id);
     void start_transfer(LogLinkOut& out);
 
     Card& card_;

@@ -266,7 +266,7 @@ void OnboardLog::service(uint64_t now_us) {
         next_status_us_ = now_us + kStatusPeriodUs;
         report(now_us);
     }
-    ftp_.service(*this, cfg_.packets_per_service, cfg_.crc_bytes_per_service);
+    ftp_.service(*this, now_us, cfg_.packets_per_service, cfg_.crc_bytes_per_service);
     logs_.service(*this, cfg_.packets_per_service);
 }
 

@@ -7,10 +7,45 @@
 
 #include <algorithm>
 #include <cerrno>
+#include <cstdlib>
 #include <cstring>
 #include <vector>
 
 namespace vtvl {
+
+namespace {
+// realpath(3) (every symlink followed, the file must exist): 0 or a negative errno.
+int real_path(const std::string& path, std::string& out) {
+    char* r = ::realpath(path.c_str(), nullptr);
+    if (r == nullptr) return -errno;
+    out = r;
+    std::free(r);
+    return 0;
+}
+
+bool within(const std::string& root, const std::string& real) {
+    if (real == root) return true;
+    const std::string prefix = root.back() == '/' ? root : root + "/";
+    return real.compare(0, prefix.size(), prefix) == 0;
+}
+
+bool has_dotdot(const char* path) {
+    const char* p = path;
+    while (*p) {
+        while (*p == '/') ++p;
+        const char* e = p;
+        while (*e && *e != '/') ++e;
+        if (e - p == 2 && p[0] == '.' && p[1] == '.') return true;
+        p = e;
+    }
+    return false;
+}
+
+uint32_t clamp_u32(int64_t v) {
+    return v < 0 ? 0u : v > static_cast<int64_t>(kMaxServedBytes) ? 0xFFFFFFFFu
+                                                                  : static_cast<uint32_t>(v);
+}
+}  // namespace
 
 DirCard::DirCard(const char* root, uint64_t capacity_bytes)
     : has_root_(root != nullptr), root_(root ? root : ""), capacity_(capacity_bytes) {
@@ -29,6 +64,20 @@ std::string DirCard::host_path(const char* path) const {
     if (path[0] != '/') p += '/';
     p += path;
     return p;
+}
+
+int DirCard::real_root(std::string& out) const {
+    if (!has_root_ || real_path(root_, out) != 0) return -ENODEV;
+    return 0;
+}
+
+int DirCard::confine(const char* path, std::string& real) const {
+    std::string root;
+    if (real_root(root) != 0) return -ENODEV;
+    if (has_dotdot(path)) return -ENOENT;
+    const int rc = real_path(root + "/" + path, real);
+    if (rc != 0) return rc;
+    return within(root, real) ? 0 : -ENOENT;
 }
 
 int DirCard::error(int err) {
@@ -100,14 +149,21 @@ int DirCard::open_read(const char* path, uint32_t* size) {
     for (int i = 0; i < kMaxReaders && slot < 0; ++i) {
         if (readers_[i] < 0) slot = i;
     }
-    if (slot < 0) return error(EMFILE);
-    if (!present()) return error(ENODEV);
-    const int fd = ::open(host_path(path).c_str(), O_RDONLY | O_CLOEXEC);
-    if (fd < 0) return error(errno);
+    if (slot < 0) return -EMFILE;
+    if (!present()) return -ENODEV;
+    std::string real;
+    const int rc = confine(path, real);
+    if (rc < 0) return rc;
+    const int fd = ::open(real.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC);   // a FIFO: no wait
+    if (fd < 0) return -errno;
     struct stat st;
     if (::fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
         ::close(fd);
-        return error(ENOENT);
+        return -ENOENT;
+    }
+    if (static_cast<uint64_t>(st.st_size) > kMaxServedBytes) {
+        ::close(fd);
+        return -EFBIG;
     }
     readers_[slot] = fd;
     if (size) *size = static_cast<uint32_t>(st.st_size);
@@ -128,7 +184,10 @@ void DirCard::close_read(int handle) {
 
 int DirCard::entry(const char* dir, uint32_t index, CardEntry& out) {
     if (!present()) return -ENODEV;
-    const std::string d = host_path(dir);
+    std::string root, d;
+    if (real_root(root) != 0) return -ENODEV;
+    const int rc = confine(dir, d);
+    if (rc < 0) return rc == -ENOTDIR ? -ENOENT : rc;
     DIR* h = ::opendir(d.c_str());
     if (h == nullptr) return errno == ENOENT || errno == ENOTDIR ? -ENOENT : -errno;
     std::vector<std::string> names;
@@ -139,30 +198,53 @@ int DirCard::entry(const char* dir, uint32_t index, CardEntry& out) {
     ::closedir(h);
     std::sort(names.begin(), names.end());
     if (index >= names.size()) return 0;
-    const std::string& name = names[index];
-    struct stat st;
-    const std::string full = d + "/" + name;
     out = CardEntry{};
-    std::strncpy(out.name, name.c_str(), sizeof(out.name) - 1);
-    if (::stat(full.c_str(), &st) == 0) {
-        out.dir = S_ISDIR(st.st_mode);
-        out.size = out.dir ? 0 : static_cast<uint32_t>(st.st_size);
-        out.mtime_s = static_cast<uint32_t>(st.st_mtime);
-    }
+    describe(root, d, names[index], out);
     return 1;
+}
+
+void DirCard::describe(const std::string& root, const std::string& dir, const std::string& name,
+                       CardEntry& out) {
+    std::strncpy(out.name, name.c_str(), sizeof(out.name) - 1);
+    const std::string full = dir + "/" + name;
+    struct stat st;
+    std::string real;
+    out.skip = name.size() >= CardEntry::kNameLen || ::lstat(full.c_str(), &st) != 0 ||
+               (S_ISLNK(st.st_mode) && (real_path(full, real) != 0 || !within(root, real))) ||
+               ::stat(full.c_str(), &st) != 0 || !(S_ISDIR(st.st_mode) || S_ISREG(st.st_mode));
+    if (out.skip) return;
+    out.dir = S_ISDIR(st.st_mode);
+    out.size = out.dir ? 0 : clamp_u32(st.st_size);
+    out.mtime_s = st.st_mtime > static_cast<int64_t>(0xFFFFFFFFu) ? 0 : clamp_u32(st.st_mtime);
 }
 
 int DirCard::stat_file(const char* path, uint32_t* size) {
     if (!present()) return 0;
+    std::string real;
+    const int rc = confine(path, real);
+    if (rc == -ENOENT || rc == -ENOTDIR || rc == -ENODEV) return 0;
+    if (rc < 0) return rc;
     struct stat st;
-    if (::stat(host_path(path).c_str(), &st) != 0 || !S_ISREG(st.st_mode)) return 0;
-    if (size) *size = static_cast<uint32_t>(st.st_size);
+    if (::stat(real.c_str(), &st) != 0 || !S_ISREG(st.st_mode)) return 0;
+    if (size) *size = clamp_u32(st.st_size);
     return 1;
 }
 
 int DirCard::remove(const char* path) {
-    if (!present()) return error(ENODEV);
-    return ::unlink(host_path(path).c_str()) == 0 ? 0 : error(errno);
+    if (!present()) return -ENODEV;
+    std::string real;
+    int rc = confine(path, real);   // a link out of the card is not there at all
+    if (rc < 0) return rc;
+    // the entry named, in its resolved directory: a symlink is removed, not its target
+    const std::string p = path;
+    const size_t slash = p.find_last_of('/');
+    const std::string name = slash == std::string::npos ? p : p.substr(slash + 1);
+    const std::string parent = slash == std::string::npos ? "" : p.substr(0, slash);
+    if (name.empty() || name == ".") return -ENOENT;
+    std::string dir;
+    rc = confine(parent.c_str(), dir);
+    if (rc < 0) return rc;
+    return ::unlink((dir + "/" + name).c_str()) == 0 ? 0 : -errno;
 }
 
 int DirCard::make_dir(const char* path) {

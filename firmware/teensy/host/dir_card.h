@@ -2,6 +2,10 @@
 // as groundstation/onboard_log/card.py: DIR/logs/NNNNN.tlog and DIR/logs/LASTLOG.TXT.
 // A directory that does not exist is a missing card; --sd-size-mb N caps the logs'
 // total size (full when reached, ENOSPC past it).
+//
+// The readers confine paths as card.py's SdCard.confine: no ".." component, every
+// symlink followed (realpath), the result the card root or inside it, else ENOENT; a
+// resolution error (ELOOP) is returned as it is.
 #pragma once
 
 #include <cstdint>
@@ -36,6 +40,12 @@ class DirCard final : public Card {
 
  private:
     std::string host_path(const char* path) const;
+    int real_root(std::string& out) const;
+    // The resolved host path of a card path inside the card: 0, or a negative errno.
+    int confine(const char* path, std::string& real) const;
+    // One entry of the (resolved) directory dir, for entry().
+    static void describe(const std::string& root, const std::string& dir,
+                         const std::string& name, CardEntry& out);
     int error(int err);
     uint64_t used_bytes();
 
