@@ -149,12 +149,10 @@ def check_command(
     conn = open_link(connect, signing=signing)
     try:
         first = wait_for_vehicle(conn, connect, 3.0)
-        if signing is not None:
-            check_vehicle_signing(conn, first, "the key", 3.0)
+        verified = signing is not None and check_vehicle_signing(conn, first, "the key", 3.0)
         signs = frame_is_signed(first)
     finally:
         conn.close()
-    verified = signs and signing is not None
     if as_json:
         typer.echo(json.dumps({"signs": signs, "verified": verified}))
     elif verified:

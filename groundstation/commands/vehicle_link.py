@@ -176,29 +176,33 @@ def frame_is_signed(msg: Any) -> bool:
     return bool(msg._header.incompat_flags & _IFLAG_SIGNED)
 
 
-def check_vehicle_signing(conn: Any, first: Any, key_source: str | None, wait_s: float) -> None:
+def check_vehicle_signing(conn: Any, first: Any, key_source: str | None, wait_s: float) -> bool:
     """Exit 2 when the vehicle signs and we cannot: no key, or a key its signatures do
     not verify with (waits up to ``wait_s`` for a verified message: a vehicle whose
-    clock is behind ours is verified once it has taken our newer timestamp)."""
+    clock is behind ours is verified once it has taken our newer timestamp). A key for
+    a vehicle that does not sign is set aside with a warning (signing on, we would drop
+    everything it sends but its heartbeat). True when the link signs."""
     from groundstation.link.errors import LinkTimeout
 
     if key_source is None:
         if frame_is_signed(first):
             fail("the vehicle signs its messages (MAVLink 2 signing is on): give "
                  "--signing-key-file FILE or VTVL_SIGNING_KEY_FILE", EXIT_USAGE)
-        return
+        return False
     if first.get_signed():
-        return
+        return True
+    if not frame_is_signed(first):
+        typer.echo("vtvl: warning: the vehicle does not sign (signing is off on it; `vtvl "
+                   "signing setup` turns it on): going on unsigned", err=True)
+        conn.setup_signing(None)
+        return False
     try:
-        msg = conn.wait_for(lambda m: m.get_srcSystem() == VEHICLE_SYSID
-                            and (m.get_signed() or not frame_is_signed(m)), wait_s,
-                            wall_timeout_s=wait_s)
+        conn.wait_for(lambda m: m.get_srcSystem() == VEHICLE_SYSID and m.get_signed(),
+                      wait_s, wall_timeout_s=wait_s)
     except LinkTimeout:
         fail(f"the vehicle's signatures do not verify with {key_source} (is it the key "
              "the vehicle was given?)", EXIT_USAGE)
-    if not msg.get_signed():
-        typer.echo("vtvl: warning: the vehicle does not sign (signing is off on it; "
-                   "`vtvl signing setup` turns it on)", err=True)
+    return True
 
 
 def announce(conn: Any) -> None:
@@ -233,8 +237,7 @@ def vehicle_connection(url: str, *, wait_s: float | None = None,
     conn = open_link(url, heartbeat_hz=heartbeat_hz, signing=signing)
     try:
         first = wait_for_vehicle(conn, url, wait_s)
-        check_vehicle_signing(conn, first, found[1] if found else None, wait_s)
-        if signing is not None:
+        if check_vehicle_signing(conn, first, found[1] if found else None, wait_s):
             announce(conn)
         yield conn
     finally:

@@ -6,6 +6,7 @@ is dropped, while a ground station with a fresh timestamp is answered."""
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import selectors
@@ -196,6 +197,33 @@ def test_setup_over_the_network_is_refused_with_the_vehicles_reason(tmp_path):
         check = vtvl("signing", "check", "--connect", sil.gcs_url)
         assert check.returncode == 0 and check.stdout.strip() == "the vehicle does not sign"
         assert not (tmp_path / "eeprom" / "signing.json").exists()
+        # a key for a vehicle that does not sign: said, and the command goes on
+        got = vtvl("params", "get", "CAL_TIME", "--connect", sil.gcs_url,
+                   "--signing-key-file", str(key_file))
+        assert got.returncode == 0 and "does not sign" in got.stderr
+    finally:
+        sil.stop()
+
+
+def test_setup_check_and_disable_over_usb(tmp_path):
+    key_file = tmp_path / "vehicle.key"
+    write_key_file(key_file, KEY)
+    sil = SilProcess(f"pty:{tmp_path / 'ttyVTVL'}", tmp_path / "eeprom")
+    try:
+        url = sil.gcs_url
+        setup = vtvl("signing", "setup", "--signing-key-file", str(key_file), "--connect", url,
+                     "--json")
+        assert setup.returncode == 0, setup.stderr
+        assert json.loads(setup.stdout) == {"command": "signing setup", "accepted": True,
+                                            "result": "verified",
+                                            "vehicle_text": "signing enabled"}
+        check = vtvl("signing", "check", "--connect", url, "--json")
+        assert json.loads(check.stdout) == {"signs": True, "verified": False}
+        off = vtvl("signing", "disable", "--connect", url)
+        assert off.returncode == 0, off.stderr
+        assert off.stdout.strip() == "signing disabled: the vehicle sends unsigned"
+        assert not (tmp_path / "eeprom" / "signing.json").exists()
+        assert vtvl("params", "get", "CAL_TIME", "--connect", url).returncode == 0
     finally:
         sil.stop()
 
