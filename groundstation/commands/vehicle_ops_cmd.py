@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from enum import StrEnum
+from pathlib import Path
 
 import typer
 
@@ -19,9 +20,13 @@ from groundstation.commands.vehicle_link import (
     connect_option,
     json_option,
     report_command,
+    signing_key_option,
     timeout_option,
     vehicle_connection,
 )
+
+#: every command's --signing-key-file (vehicle_connection picks the value up itself)
+SigningKeyFile = Path | None
 
 vehicle_ops_app = typer.Typer(help="Commands to a vehicle.")
 
@@ -44,6 +49,7 @@ def _client(conn):
 @vehicle_ops_app.command("arm")
 def arm_command(
     connect: str = connect_option(),
+    signing_key_file: SigningKeyFile = signing_key_option(),
     timeout: float = timeout_option(),
     as_json: bool = json_option(),
 ) -> None:
@@ -62,6 +68,7 @@ def disarm_command(
     force: bool = typer.Option(False, "--force", help="Disarm in any state, in flight too: "
                                "the outputs are cut at once (same as `vtvl kill`)."),
     connect: str = connect_option(),
+    signing_key_file: SigningKeyFile = signing_key_option(),
     timeout: float = timeout_option(),
     as_json: bool = json_option(),
 ) -> None:
@@ -80,6 +87,7 @@ def disarm_command(
 @vehicle_ops_app.command("kill")
 def kill_command(
     connect: str = connect_option(),
+    signing_key_file: SigningKeyFile = signing_key_option(),
     timeout: float = timeout_option(0.3),
     as_json: bool = json_option(),
 ) -> None:
@@ -98,6 +106,7 @@ def kill_command(
 def mode_command(
     name: ModeName = typer.Argument(..., help="attitude, alt_hold, pos_hold or land."),
     connect: str = connect_option(),
+    signing_key_file: SigningKeyFile = signing_key_option(),
     timeout: float = timeout_option(),
     as_json: bool = json_option(),
 ) -> None:
@@ -135,6 +144,7 @@ def setpoint_command(
                                           help="Main thrust 0..1 (attitude mode; not with "
                                                "--alt)."),
     connect: str = connect_option(),
+    signing_key_file: SigningKeyFile = signing_key_option(),
     timeout: float = timeout_option(),
     as_json: bool = json_option(),
 ) -> None:
@@ -184,6 +194,7 @@ def calibrate_command(
     wait_timeout: float = typer.Option(20.0, "--wait-timeout", min=0.1,
                                        help="Seconds to wait for the result."),
     connect: str = connect_option(),
+    signing_key_file: SigningKeyFile = signing_key_option(),
     timeout: float = timeout_option(),
     as_json: bool = json_option(),
 ) -> None:
