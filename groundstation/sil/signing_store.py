@@ -98,9 +98,10 @@ class VehicleSigning:
         self.store = store
         self.link_kind = link_kind
         self.bound: TimestampBound | None = None
+        self._stored_bound = 0   # kept when signing is turned off (the next key starts above)
         record = store.load() if store is not None else None
         if record is not None:
-            self._install(record.key, floor=record.timestamp, first_timestamp=record.timestamp)
+            self._boot(record)
 
     @property
     def enabled(self) -> bool:
@@ -109,22 +110,26 @@ class VehicleSigning:
     def setup(self, key: bytes, initial_timestamp: int) -> tuple[int, str]:
         """SETUP_SIGNING's key (the caller checked the link and the arming state):
         install it, or with an all-zero key turn signing off. Returns the STATUSTEXT
-        (severity, text) to answer with."""
+        (severity, text) to answer with; when the store cannot be written nothing
+        changes (as on the firmware)."""
         if not any(key):
-            self.conn.mav.timestamp_bound = None
-            self.conn.setup_signing(None)
-            self.bound = None
             if self.store is not None:
                 try:
                     self.store.save(None)
                 except OSError:
                     return _ERROR, "signing setup failed: storage write"
+            self._stored_bound = self._last_bound
+            self.conn.mav.timestamp_bound = None
+            self.conn.setup_signing(None)
+            self.bound = None
             return _NOTICE, "signing disabled"
         # a packet from before this setup, under any key, is at or below the bound
-        floor = self.bound.bound if self.bound is not None else 0
-        if not self._install(bytes(key), floor=floor,
-                             first_timestamp=max(int(initial_timestamp), floor)):
+        floor = self._last_bound
+        bound = self._new_bound(bytes(key), floor)
+        start = max(int(initial_timestamp), floor + 1, signing_timestamp_now())
+        if not bound.cover(start):
             return _ERROR, "signing setup failed: storage write"
+        self._activate(bytes(key), bound, start)
         return _NOTICE, "signing enabled"
 
     def flush(self) -> None:
@@ -132,24 +137,32 @@ class VehicleSigning:
         if self.bound is not None and self.enabled:
             self.bound.cover(int(self.conn.mav.signing.timestamp))
 
-    def _install(self, key: bytes, floor: int, first_timestamp: int) -> bool:
-        """Sign with ``key`` from above ``first_timestamp`` (and the wall clock), accept
-        new streams only above ``floor``; False (signing off) when the store fails."""
+    @property
+    def _last_bound(self) -> int:
+        """The newest bound stored in this process (0: none yet)."""
+        return self._stored_bound if self.bound is None else self.bound.bound
+
+    def _boot(self, record: SigningRecord) -> None:
+        """Signing on from a stored record: its bound is the floor. If the new bound
+        cannot be stored, signing is still on and every frame past the old bound is
+        dropped until the store works again (TimestampBound)."""
+        bound = self._new_bound(record.key, record.timestamp)
+        start = max(record.timestamp + 1, signing_timestamp_now())
+        bound.cover(start)
+        self._activate(record.key, bound, start)
+
+    def _new_bound(self, key: bytes, floor: int) -> TimestampBound:
+        return TimestampBound(floor=floor, bound=floor, persist=self._persister(key),
+                              margin_ticks=BOUND_MARGIN_TICKS)
+
+    def _activate(self, key: bytes, bound: TimestampBound, start: int) -> None:
+        """Sign with ``key`` from ``start`` on, within ``bound``."""
         allow = UNSIGNED_ALLOWLIST | {"SETUP_SIGNING"} if self.link_kind == LINK_USB \
             else UNSIGNED_ALLOWLIST
-        start = max(first_timestamp + 1, signing_timestamp_now())
-        bound = TimestampBound(floor=floor, bound=floor, persist=self._persister(key),
-                               margin_ticks=BOUND_MARGIN_TICKS)
-        if not bound.cover(start):
-            self.conn.setup_signing(None)
-            self.conn.mav.timestamp_bound = None
-            self.bound = None
-            return False
         self.conn.setup_signing(SigningConfig(key, allow_unsigned=frozenset(allow),
                                               initial_timestamp=start))
         self.conn.mav.timestamp_bound = bound
         self.bound = bound
-        return True
 
     def _persister(self, key: bytes) -> Any:
         """``persist(bound) -> bool`` writing the record (always True without a store)."""

@@ -215,3 +215,19 @@ def test_reboot_resumes_above_the_stored_bound_and_link_recovers(tmp_path):
         signed.close()
     finally:
         served.stop()
+
+
+def test_setup_that_cannot_be_stored_changes_nothing(tmp_path):
+    """The store is a file where a directory should be: the key is not taken (a vehicle
+    that signed until its next reboot only would fail open)."""
+    storage = tmp_path / "not-a-directory"
+    storage.write_text("")
+    tty = tmp_path / "ttyVTVL"
+    served = _serve(storage, url=f"pty:{tty}")
+    try:
+        gcs = _gcs(f"serial:{tty}")
+        assert _provision(gcs, KEY) == "signing setup failed: storage write"
+        assert not served.vehicle.protocol.signing_enabled
+        gcs.close()
+    finally:
+        served.stop()
