@@ -74,6 +74,8 @@ class SigningStore:
         fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
         with os.fdopen(fd, "w") as f:
             json.dump({"key": record.key.hex(), "timestamp": int(record.timestamp)}, f)
+            f.flush()
+            os.fsync(f.fileno())   # on the disk before the vehicle acts past the old bound
         os.replace(tmp, self.path)
 
 
