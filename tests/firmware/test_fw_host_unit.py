@@ -14,7 +14,8 @@ GROUPS = {
     "sbus_": "SBUS 16-channel decode, flags, resync",
     "params_": "parameter refusals keep the old value; generated table consistent",
     "comms_": "heartbeat, params, command acks, message intervals, timesync, HIL lockstep",
-    "signing_": "signing setup on USB only, unsigned rejected, persisted across reboot",
+    "signing_": "signing setup on USB only, unsigned rejected or ignored, persisted across "
+                "reboot, a replay after a power loss rejected, the stored timestamp bound",
 }
 
 
