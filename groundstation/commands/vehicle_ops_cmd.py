@@ -24,6 +24,9 @@ from groundstation.commands.vehicle_link import (
     timeout_option,
     vehicle_connection,
 )
+from groundstation.gnc_mirror import envelope
+from groundstation.gnc_mirror.enums import SetpointMask
+from groundstation.gnc_mirror.params import PARAM_BY_NAME
 
 #: every command's --signing-key-file (vehicle_connection picks the value up itself)
 SigningKeyFile = Path | None
@@ -127,6 +130,26 @@ def mode_command(
                        {"mode": name.value})
 
 
+def _outside_every_envelope(alt, roll, pitch, yaw, east, north, throttle):
+    """The vehicle's setpoint envelope at its widest (each SP_* limit at its parameter's
+    maximum): what no vehicle configuration accepts is refused here, before sending; the
+    vehicle refuses what its own limits exclude (exit 3 with its reason)."""
+    widest = {name: PARAM_BY_NAME[name].max for name in ("SP_TILT_MAX", "SP_ALT_MAX",
+                                                          "SP_POS_MAX")}
+    mask = 0
+    if any(a is not None for a in (roll, pitch, yaw)):
+        mask |= SetpointMask.ATTITUDE_EULER
+    if alt is not None:
+        mask |= SetpointMask.ALTITUDE
+    if east is not None:
+        mask |= SetpointMask.POSITION
+    if throttle is not None:
+        mask |= SetpointMask.THROTTLE
+    r, p, y = (math.radians(a or 0.0) for a in (roll, pitch, yaw))
+    return envelope.check_setpoint(int(mask), (1.0, 0.0, 0.0, 0.0), r, p, y, alt or 0.0,
+                                   east or 0.0, north or 0.0, throttle or 0.0, widest)
+
+
 @vehicle_ops_app.command("setpoint")
 def setpoint_command(
     alt: float | None = typer.Option(None, "--alt", help="Altitude setpoint in m (CG height "
@@ -172,6 +195,9 @@ def setpoint_command(
                     ("--east", east), ("--north", north)):
         if v is not None and not math.isfinite(v):
             fail(f"{flag} must be a finite number", EXIT_USAGE)
+    refusal = _outside_every_envelope(alt, roll, pitch, yaw, east, north, throttle)
+    if refusal is not None:
+        fail(f"no vehicle accepts this setpoint: {refusal.reason}", EXIT_USAGE)
     angles = (roll, pitch, yaw)
     given_attitude = any(a is not None for a in angles)
     rad = [math.radians(a or 0.0) for a in angles] if given_attitude else [None] * 3
