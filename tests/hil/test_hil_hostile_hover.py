@@ -19,7 +19,7 @@ def test_sitl_hover_stays_upright_under_refused_setpoints(sitl_binary):
     def barrage(vehicle, received):
         for m in received:
             if m.get_type() == "VTVL_STATE":
-                seen["modes"].add(m.mode)
+                seen["modes"].add(m.flight_mode)
                 seen["finite"] &= all(math.isfinite(x) for x in (*m.q, *m.pos_enu))
         if vehicle.t_s < scenarios.HOLD_S + 1.0:
             return   # the barrage starts once the vehicle hovers on its own
@@ -34,6 +34,6 @@ def test_sitl_hover_stays_upright_under_refused_setpoints(sitl_binary):
         seed=2, duration_s=5.0, binary=sitl_binary, on_poll=barrage))
     assert res.metrics["armed"]
     assert seen["sent"] > 100
-    assert KILL not in seen["modes"]
+    assert seen["modes"] and KILL not in seen["modes"]
     assert seen["finite"]
     assert seen["worst_tilt_deg"] < 30.0
