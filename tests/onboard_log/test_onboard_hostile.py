@@ -164,11 +164,9 @@ def test_crc_of_a_2_gib_log_is_summed_across_loop_steps(spare):
     assert live.served.error is None
 
 
-def _wait_vehicle_s(live: Live, t_s: float) -> None:
-    deadline = time.monotonic() + 60.0
-    while live.vehicle.t_s < t_s and time.monotonic() < deadline:
-        time.sleep(0.01)
-    assert live.vehicle.t_s >= t_s, "the SIL vehicle stalled"
+def _wait_vehicle_s(live: Live, peer: Peer, t_s: float) -> None:
+    """Poll the peer's link (never let its socket fill) until the vehicle clock is t_s."""
+    assert peer.wait(lambda: live.vehicle.t_s >= t_s, 60.0), "the SIL vehicle stalled"
 
 
 def test_idle_sessions_expire_and_a_full_house_is_a_refusal(spare, tmp_path):
@@ -182,7 +180,7 @@ def test_idle_sessions_expire_and_a_full_house_is_a_refusal(spare, tmp_path):
     assert r.exit_code == 3, r.output
     assert "NO_SESSIONS_AVAILABLE" in r.output and "vtvl: error: FTP open" in r.output
     assert not out.exists()
-    _wait_vehicle_s(live, opened_s + SESSION_IDLE_TIMEOUT_US * 1e-6 + 0.5)
+    _wait_vehicle_s(live, peer, opened_s + SESSION_IDLE_TIMEOUT_US * 1e-6 + 0.5)
     r = runner.invoke(app, ["log", "download", "1", "-o", str(out), "--connect", url])
     assert r.exit_code == 0, r.output
     assert out.read_bytes() == LOG1
@@ -195,12 +193,14 @@ def test_a_session_in_use_outlives_the_idle_timeout(spare):
     session, size = peer.open(b"/logs/00001.tlog")
     idle_s = SESSION_IDLE_TIMEOUT_US * 1e-6
     t0 = live.vehicle.t_s
+    reads = 0
     while live.vehicle.t_s < t0 + 2 * idle_s:     # a read every idle/3 of vehicle time
         r = peer.request(Op.READ_FILE, session=session, offset=0)
-        assert answer(r) == ACK and r.data == LOG1[:r.size]
-        _wait_vehicle_s(live, live.vehicle.t_s + idle_s / 3)
+        assert answer(r) == ACK and r.data == LOG1[:r.size], (reads, live.vehicle.t_s - t0, r)
+        reads += 1
+        _wait_vehicle_s(live, peer, live.vehicle.t_s + idle_s / 3)
     last_s = live.vehicle.t_s
-    _wait_vehicle_s(live, last_s + idle_s + 0.5)
+    _wait_vehicle_s(live, peer, last_s + idle_s + 0.5)
     assert answer(peer.request(Op.READ_FILE, session=session)) == INVALID
     assert size == len(LOG1)
 
