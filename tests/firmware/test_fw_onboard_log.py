@@ -1,4 +1,4 @@
-"""Issue 9 on the firmware: the on-board log of ``vtvl_sitl --sd-dir DIR`` (a directory
+"""The on-board log on the firmware: the log of ``vtvl_sitl --sd-dir DIR`` (a directory
 standing in for the Teensy's SD card), downloaded with the ground station's own client.
 
 Real processes, real UDP: the SITL flies a short hover in lockstep with the simulator,

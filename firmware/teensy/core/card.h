@@ -1,4 +1,4 @@
-// The SD card the on-board log lives on (issue 9), as the logger, the FTP server and the
+// The SD card the on-board log lives on, as the logger, the FTP server and the
 // LOG_* server need it: one file being written, a few read handles, a directory listing,
 // remove. Implementations: host/dir_card.* (a directory standing in for the card, the
 // SITL's --sd-dir) and teensy/sd_card.h (SdFat on the Teensy 4.1's built-in slot).

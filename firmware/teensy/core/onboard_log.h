@@ -1,4 +1,4 @@
-// The on-board flight log on the SD card (issue 9): the C++ twin of
+// The on-board flight log on the SD card: the C++ twin of
 // groundstation/onboard_log/onboard.py. Plugs into Comms (CommsLog) and owns the writer
 // (onboard_log_writer.h), the FTP server (ftp_server.h) and the LOG_* server
 // (log_protocol.h), all over one Card (card.h). Wire contract: README "On-board logs",
