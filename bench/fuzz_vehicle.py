@@ -9,12 +9,14 @@ are ``tests/reliability/fuzzkit.py``). Against one target, a separate process on
 2. **random batches**: hypothesis-drawn batches of every family in turn (commands,
    parameters, FTP/LOG, HIL sensors, every dialect message, link management, garbage)
    for the time budget;
-3. **hover barrages**: a quarter of the budget flies the ``hover`` scenario (ALT_HOLD or
-   POS_HOLD at 1 m) in lockstep under barrages of NaN/inf/huge setpoints.
+3. **in flight**: a quarter of the budget flies the ``hover`` scenario (ALT_HOLD or
+   POS_HOLD at 1 m) in lockstep, under barrages of NaN/inf/huge setpoints or under
+   random batches of any input (kills and disarms included).
 
 After every batch the vehicle must live (no exit, no traceback on stderr), answer a
 TIMESYNC probe, keep sending HEARTBEAT, report only finite state and keep FTP inside its
-card; a hovering vehicle must stay under 30 deg of tilt and out of KILL. A vehicle that
+card; under a setpoint barrage a hovering vehicle must stay under 30 deg of tilt and out
+of KILL, and under anything else in flight not raise or go non-finite. A vehicle that
 fails is restarted and the run goes on. Each *finding* is reduced to the first single
 frame that reproduces it on a fresh vehicle (else the whole batch) and reported once,
 with how often it recurred.
@@ -112,9 +114,10 @@ class Run:
         return self.tallies.setdefault(name, Tally(name))
 
     # -- liveness ------------------------------------------------------------------------
-    def batch(self, family: str, frames: list[fuzzkit.Frame]) -> None:
+    def batch(self, family: str, frames: list[fuzzkit.Frame],
+              strict_heartbeat: bool | None = None) -> None:
         t = self.tally(family)
-        problems = self.session.run_batch(frames)
+        problems = self.session.run_batch(frames, strict_heartbeat)
         t.batches += 1
         t.frames += len(frames)
         t.problems += len(problems)
@@ -147,24 +150,32 @@ class Run:
         return None
 
     # -- hover ---------------------------------------------------------------------------
-    def hover(self, barrage: list[fuzzkit.Frame], mode: str) -> None:
+    def hover(self, barrage: list[fuzzkit.Frame], mode: str, in_flight: bool = False) -> None:
+        """One flight under ``barrage``: a setpoint barrage must leave the vehicle upright
+        and out of KILL; any input ``in_flight`` must only not make it raise or go
+        non-finite."""
         out = self.fly(barrage, mode)
         self.hover_flights += 1
-        t = self.tally(f"hover {mode}")
+        what = "in flight" if in_flight else "hover"
+        t = self.tally(f"{what} {mode}")
         t.batches += 1
         t.frames += len(barrage)
-        problems = out.problems(len(barrage))
+
+        def found(o: fuzzkit.HoverOutcome, n: int) -> list[str]:
+            return o.liveness_problems() if in_flight else o.problems(n)
+
+        problems = found(out, len(barrage))
         t.problems += len(problems)
         if not problems:
             return
         kinds = sorted({re.sub(r"[0-9.]+", "N", p.split(":")[0]) for p in problems})
-        key = f"hover|{mode}|{'|'.join(kinds)}"
+        key = f"{what}|{mode}|{'|'.join(kinds)}"
         if key in self.findings:
             self.findings[key].count += 1
             return
-        one = next((f for f in barrage[:30] if self.fly([f], mode).problems(1)), None)
+        one = next((f for f in barrage[:30] if found(self.fly([f], mode), 1)), None)
         self.findings[key] = Finding(
-            self.target, f"hover ({mode})", "; ".join(problems),
+            self.target, f"{what} ({mode})", "; ".join(problems),
             [one.what] if one else [f.what for f in barrage],
             out.error[-2500:], minimal=one is not None)
 
@@ -175,9 +186,12 @@ class Run:
 
 
 def edge_phase(run: Run) -> None:
+    """The edge corpora; as in the tests, the heartbeat need only keep coming between
+    chunks of a family and must come after its last (run_corpus's rule)."""
     for family in fuzzkit.FAMILIES:
-        for chunk in fuzzkit.edge_corpus(family):
-            run.batch(f"edge {family}", chunk)
+        chunks = fuzzkit.edge_corpus(family)
+        for k, chunk in enumerate(chunks):
+            run.batch(f"edge {family}", chunk, None if k == len(chunks) - 1 else False)
 
 
 def random_phase(run: Run, seconds: float, seed: int) -> None:
@@ -208,11 +222,13 @@ def hover_phase(run: Run, seconds: float, seed: int) -> None:
 
     @hypothesis_seed(seed)
     @cfg
-    @given(fuzzkit.barrages(), st.sampled_from(fuzzkit.HOVER_MODES))
-    def fuzz(barrage: list[fuzzkit.Frame], mode: str) -> None:
-        if time.monotonic() > deadline:
+    @given(st.booleans(), st.sampled_from(fuzzkit.HOVER_MODES), st.data())
+    def fuzz(in_flight: bool, mode: str, data: st.DataObject) -> None:
+        frames = data.draw(fuzzkit.in_flight_batches(run.target) if in_flight
+                           else fuzzkit.barrages())
+        if time.monotonic() > deadline:   # after the draws: hypothesis's replay draws alike
             raise _TimeUp
-        run.hover(barrage, mode)
+        run.hover(frames, mode, in_flight)
 
     try:
         fuzz()
@@ -237,7 +253,8 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--speed", type=float, default=5.0, help="SIL pace (x real time)")
     ap.add_argument("--sitl", type=Path, default=None, help="a prebuilt vtvl_sitl")
-    ap.add_argument("--no-hover", action="store_true", help="skip the hover barrages")
+    ap.add_argument("--no-hover", action="store_true",
+                    help="skip the flights (hover barrages, in-flight batches)")
     ap.add_argument("--json", action="store_true", help="one JSON document on stdout")
     args = ap.parse_args()
     t0 = time.monotonic()

@@ -24,23 +24,28 @@ station's own socket (the vehicle answers the latest sender), then checks the ve
 
 * the process lives: no exit, no traceback (or sanitizer/abort text) on stderr;
 * it still answers: a TIMESYNC probe sent after the batch comes back (so the batch was
-  handled and the input path is alive), and a HEARTBEAT arrives after the batch
-  (``strict_heartbeat``) or at least keeps arriving at its period;
+  handled and the input path is alive; an answer that comes only within three more
+  timeouts is noted, not failed: a host loaded by other work can stall a vehicle), and a
+  HEARTBEAT arrives after the batch (``strict_heartbeat``) or at least keeps arriving at
+  its period;
 * its state is finite: every float of VTVL_STATE, ATTITUDE_QUATERNION and
   LOCAL_POSITION_NED received;
 * FTP stays in the card: no ACK to a request whose path climbs out, canaries intact.
 
 State the batch changes on purpose is put back: streams a SET_MESSAGE_INTERVAL or mirror
-mode changed are reset, and a SETUP_SIGNING that turned signing on is undone with a
-signed all-zero key (or the vehicle restarted) -- none of that is a finding.
+mode changed are reset, and a SETUP_SIGNING that turned signing on (either vehicle
+refuses it over UDP today: "USB only") is undone with an all-zero key, unsigned and then
+signed with each key the batch sent, or the vehicle is restarted -- none of that is a
+finding.
 
 **Hover barrages** (:func:`barrages`, :func:`fly_sil_hover`, :func:`fly_sitl_hover`) fly
-the ``hover`` scenario (armed, POS_HOLD at 1 m) in lockstep over real UDP and write
-setpoint-type inputs with NaN/inf/huge values (VTVL_SETPOINT, MAV_CMD_VTVL_SETPOINT as
-COMMAND_LONG and COMMAND_INT) plus values of other commands a vehicle must refuse, from
-the ground station's socket between two polls. Inputs meant to stop or land the vehicle
-(disarm, the kill magic, DO_FLIGHTTERMINATION, LAND/DISARMED/KILL modes, accepted
-parameter sets) are never in a barrage.
+the ``hover`` scenario (armed, ALT_HOLD or POS_HOLD at 1 m) in lockstep over real UDP
+and write setpoint-type inputs with NaN/inf/huge values (VTVL_SETPOINT,
+MAV_CMD_VTVL_SETPOINT as COMMAND_LONG and COMMAND_INT) plus values of other commands a
+vehicle must refuse, from the ground station's socket between two polls. Inputs meant to
+stop or land the vehicle (disarm, the kill magic, DO_FLIGHTTERMINATION, LAND/DISARMED/
+KILL modes, accepted parameter sets) are never in a barrage; its benign values stay near
+the hover (attitude within 5 deg, altitude 0.8-1.2 m, position within 0.3 m).
 """
 
 from __future__ import annotations
@@ -48,7 +53,6 @@ from __future__ import annotations
 import math
 import os
 import re
-import shutil
 import socket
 import struct
 import subprocess
@@ -72,7 +76,6 @@ from groundstation.link.signing import signing_timestamp_now
 from groundstation.onboard_log.ftp_wire import Op
 
 mod = dialect.load()
-REPO = Path(__file__).resolve().parents[2]
 
 NAN, INF = math.nan, math.inf
 F32_MAX = 3.4028234663852886e38
@@ -713,6 +716,19 @@ def _refused_command() -> st.SearchStrategy[Any]:
     return st.one_of(mode, arm, param)
 
 
+#: what may be sent to a vehicle in flight over the ground link (the SITL's link also
+#: carries the HIL lockstep: sensor samples, HIL_SENSOR to VTVL_POWER, from another
+#: sender would be a second simulator, so none go to it; "dialect" has them too)
+IN_FLIGHT_FAMILIES = {"SIL": tuple(FAMILIES), "SITL": ("commands", "params", "ftp_log",
+                                                       "link", "garbage")}
+
+
+def in_flight_batches(target: str, max_size: int = 20) -> st.SearchStrategy[list[Frame]]:
+    """Any input of the families a vehicle in flight may get (kills and disarms too)."""
+    one = st.one_of(*(FAMILIES[f]() for f in IN_FLIGHT_FAMILIES[target]))
+    return st.lists(one, min_size=1, max_size=max_size)
+
+
 def barrages(max_size: int = 30) -> st.SearchStrategy[list[Frame]]:
     """Setpoint-type inputs with NaN/inf/huge values (and refused-type values of other
     commands) for a hovering vehicle; nothing in it is meant to stop or land it."""
@@ -1255,9 +1271,18 @@ class HoverOutcome:
             out.append("non-finite state: " + ", ".join(self.nonfinite[:4]))
         return out
 
-    def report(self, target: str, barrage: list[Frame]) -> str:
+    def liveness_problems(self) -> list[str]:
+        """Only what an in-flight batch of any input must never do (it may land or kill
+        the vehicle): raise, stop answering, report non-finite state."""
+        out = [f"the flight raised: {self.error}"] if self.error else []
+        if self.nonfinite:
+            out.append("non-finite state: " + ", ".join(self.nonfinite[:4]))
+        return out
+
+    def report(self, target: str, barrage: list[Frame], liveness: bool = False) -> str:
         modes = ", ".join(f"{mode_name(m)}@{t:.2f}" for t, m in self.modes)
-        lines = [f"{target} hover: " + "; ".join(self.problems(len(barrage))),
+        found = self.liveness_problems() if liveness else self.problems(len(barrage))
+        lines = [f"{target} {'in flight' if liveness else 'hover'}: " + "; ".join(found),
                  f"  modes: {modes}", f"  texts: {self.texts[-8:]}",
                  f"  barrage ({self.sent} of {len(barrage)} sent, one per 10 ms from "
                  f"{BARRAGE_START_S:g} s):"]
@@ -1293,6 +1318,8 @@ class _HoverWatch:
                 out.mode_at_start = out.modes[-1][1] if out.modes else None
             for f in self.queue[:FRAMES_PER_POLL]:
                 self.write(f.data)
+                if f.msg is None:    # a garbage prefix must not swallow the next frame
+                    self.write(PAD)
                 out.sent += 1
             del self.queue[:FRAMES_PER_POLL]
 
@@ -1367,6 +1394,3 @@ def fly_sitl_hover(exe: Path, barrage: list[Frame], mode: str = "pos_hold", seed
         watch.out.error = traceback.format_exc(limit=-6)
     return watch.out
 
-
-def remove_tree(path: Path) -> None:
-    shutil.rmtree(path, ignore_errors=True)

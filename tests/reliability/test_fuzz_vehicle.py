@@ -12,7 +12,9 @@ traceback; ``bench/fuzz_vehicle.py`` runs the same longer and reduces each findi
 single frame.
 
 The SITL tests build vtvl_sitl once for this file (-j2, a private directory) and skip
-when cmake or g++ is missing. About 50 s on two cores, the build aside.
+when cmake or g++ is missing. About 30 s on two cores, plus 10-20 s for that build. The
+in-flight tests send any input to a hovering vehicle (kills included): it must only not
+raise or report non-finite state.
 """
 
 from __future__ import annotations
@@ -81,6 +83,12 @@ def _assert_hover(target: str, barrage: list[fuzzkit.Frame], out: fuzzkit.HoverO
         pytest.fail(out.report(target, barrage))
 
 
+def _assert_in_flight(target: str, batch: list[fuzzkit.Frame], out: fuzzkit.HoverOutcome
+                      ) -> None:
+    if out.liveness_problems():
+        pytest.fail(out.report(target, batch, liveness=True))
+
+
 def _corpus(session: fuzzkit.FuzzSession, family: str) -> None:
     _assert_clean(session, fuzzkit.run_corpus(session, fuzzkit.edge_corpus(family)))
 
@@ -109,6 +117,14 @@ def test_sil_hover_rides_out_a_setpoint_barrage(barrage, mode):
     _assert_hover("SIL", barrage, fuzzkit.fly_sil_hover(barrage, mode))
 
 
+@settings(FUZZ, max_examples=6)
+@given(batch=fuzzkit.in_flight_batches("SIL"), mode=st.sampled_from(fuzzkit.HOVER_MODES))
+def test_sil_in_flight_lives_under_random_batches(batch, mode):
+    """Armed and flying, the handlers take other paths: any input (a kill included) must
+    not make the vehicle raise or report non-finite state."""
+    _assert_in_flight("SIL", batch, fuzzkit.fly_sil_hover(batch, mode))
+
+
 # ----------------------------------------------------------------------------- firmware SITL
 @pytest.mark.parametrize("family", FAMILIES)
 def test_sitl_lives_through_the_edge_corpus(sitl, family):
@@ -126,6 +142,12 @@ def test_sitl_lives_under_random_batches(sitl, family, data):
 @given(barrage=fuzzkit.barrages(), mode=st.sampled_from(fuzzkit.HOVER_MODES))
 def test_sitl_hover_rides_out_a_setpoint_barrage(sitl_exe, barrage, mode):
     _assert_hover("SITL", barrage, fuzzkit.fly_sitl_hover(sitl_exe, barrage, mode))
+
+
+@settings(FUZZ, max_examples=4)
+@given(batch=fuzzkit.in_flight_batches("SITL"), mode=st.sampled_from(fuzzkit.HOVER_MODES))
+def test_sitl_in_flight_lives_under_random_batches(sitl_exe, batch, mode):
+    _assert_in_flight("SITL", batch, fuzzkit.fly_sitl_hover(sitl_exe, batch, mode))
 
 
 # ----------------------------------------------------------------------------- the checks fail
