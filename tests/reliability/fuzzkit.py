@@ -925,12 +925,15 @@ class Problem:
     detail: str
     batches: list[Batch] = field(default_factory=list)
     stderr: str = ""
+    texts: list[str] = field(default_factory=list)    # the vehicle's last STATUSTEXTs
 
     def report(self, target: str) -> str:
         lines = [f"{target}: {self.kind}: {self.detail}"]
         for k, b in enumerate(self.batches):
             lines.append(f"  batch -{len(self.batches) - k - 1} ({len(b.frames)} frames):")
             lines += [f"    {w}" for w in b.lines()]
+        if self.texts:
+            lines.append(f"  the vehicle said (last {len(self.texts)}): {self.texts}")
         if self.stderr:
             lines.append("  stderr:")
             lines += [f"    {ln}" for ln in self.stderr.strip().splitlines()[-25:]]
@@ -966,6 +969,8 @@ class FuzzSession:
         self._answered: set[int] = set()
         self._last_heartbeat_s = 0.0
         self._nonfinite: list[str] = []
+        self._texts: list[str] = []
+        self._keys: list[tuple[bytes, int]] = []   # SETUP_SIGNING keys since the start
         self._ftp_acks: set[tuple[int, int]] = set()   # (reply seq, req_opcode) of ACKs
 
     # -- lifecycle -------------------------------------------------------------------
@@ -1004,6 +1009,8 @@ class FuzzSession:
         self._last_heartbeat_s = 0.0
         self._nonfinite.clear()
         self._ftp_acks.clear()
+        self._texts = []
+        self._keys = []
 
     # -- what comes back ---------------------------------------------------------------
     def _on_message(self, msg: Any) -> None:
@@ -1018,6 +1025,9 @@ class FuzzSession:
         elif kind in MSG_STATE:
             if not self._nonfinite:
                 self._nonfinite.extend(nonfinite_fields(msg))
+        elif kind == "STATUSTEXT":
+            text = msg.text if isinstance(msg.text, str) else msg.text.decode("ascii", "replace")
+            self._texts = (self._texts + [text.split("\0", 1)[0]])[-8:]
         elif kind == "FILE_TRANSFER_PROTOCOL":
             p = bytes(msg.payload)
             if len(p) >= 6 and p[3] == Op.ACK:
@@ -1086,6 +1096,7 @@ class FuzzSession:
             self.gcs.poll(0.0)    # keep reading: a burst of answers must not overflow us
         self.frames_sent += len(frames)
         self.batches_sent += 1
+        self._keys += self.signing_candidates(frames)
         strict = self.strict_heartbeat if strict_heartbeat is None else strict_heartbeat
         problems = self._check(batch, strict)
         if problems:
@@ -1095,11 +1106,12 @@ class FuzzSession:
     # -- checks --------------------------------------------------------------------------
     def _problem(self, kind: str, detail: str, batches: list[Batch] | None = None) -> Problem:
         return Problem(kind, detail, list(batches if batches is not None else self.history[-1:]),
-                       traceback_text(self.target.stderr()))
+                       traceback_text(self.target.stderr()), list(self._texts))
 
     def _check(self, batch: Batch, strict_heartbeat: bool) -> list[Problem]:
         answered = self.probe()
-        if not answered and self.target.alive() and self._undo_signing(batch):
+        if self.target.alive() and (not answered or self._said_signing_on()) and \
+                self._undo_signing():
             answered = self.probe()
         if not self.target.alive():
             return [self._problem("exited", f"exit code {self.target.exit_code()}")]
@@ -1107,7 +1119,7 @@ class FuzzSession:
         if traceback_text(self.target.stderr()):
             problems.append(self._problem("traceback", "on stderr, the process still runs"))
         if not answered:
-            if self.signing_candidates(batch.frames):
+            if self._keys:
                 self.notes.append("signing left on by a SETUP_SIGNING: vehicle restarted")
                 self.needs_restart = True
                 return problems
@@ -1176,10 +1188,16 @@ class FuzzSession:
                 out.append((bytes(m.secret_key), int(m.initial_timestamp)))
         return out
 
-    def _undo_signing(self, batch: Batch) -> bool:
-        """Turn signing off after a batch that turned it on: an all-zero key, unsigned
-        (the firmware takes it over USB while disarmed), then signed with each key."""
-        candidates = self.signing_candidates(batch.frames)
+    def _said_signing_on(self) -> bool:
+        """The vehicle's last word on signing was "signing enabled"."""
+        said = [t for t in self._texts if t in ("signing enabled", "signing disabled")]
+        return bool(said) and said[-1] == "signing enabled"
+
+    def _undo_signing(self) -> bool:
+        """Turn signing off when a SETUP_SIGNING since the vehicle started may have turned
+        it on: an all-zero key, unsigned (the firmware takes it over USB while disarmed),
+        then signed with each key sent."""
+        candidates = self._keys
         if not candidates:
             return False
         off = PACKER.mav.setup_signing_encode(1, 1, [0] * KEY_SIZE, 0)
