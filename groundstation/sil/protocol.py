@@ -55,7 +55,7 @@ class TextLimiter:
     """Rate limit for refusal texts: a burst of ``burst``, then ``per_s`` a second of
     vehicle time; what was held back is counted into the next text that goes out."""
 
-    def __init__(self, per_s: float = 5.0, burst: int = 10) -> None:
+    def __init__(self, per_s: float = 10.0, burst: int = 20) -> None:
         self.per_s = per_s
         self.burst = float(burst)
         self._tokens = float(burst)

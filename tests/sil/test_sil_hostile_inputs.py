@@ -48,7 +48,7 @@ def test_every_command_probe_is_answered_and_the_vehicle_lives(pad):
     served, gcs = pad
     fs = served.vehicle.fs
     for what, command, params, expected in COMMAND_PROBES:
-        # paced below the refusal texts' rate limit (5 a second), so each has its reason
+        # paced below the refusal texts' rate limit (10 a second), so each has its reason
         t_next = served.vehicle.t_s + 0.25
         while served.vehicle.t_s < t_next:
             gcs.poll(0.01)
@@ -122,9 +122,9 @@ def test_hover_stays_upright_under_a_barrage_of_refused_setpoints():
         assert v.fs.state.mode in (FlightMode.POS_HOLD, FlightMode.ALT_HOLD)
         assert worst_tilt_deg < 30.0
         assert all(math.isfinite(x) for x in v.fs.state.q)
-        # the refusals' texts are rate-limited: a burst of 10, then 5 a second
+        # the refusals' texts are rate-limited: a burst of 20, then 10 a second
         assert v.protocol.inputs_refused >= sent
-        assert texts <= 10 + 5 * 4.0 + 5
+        assert texts <= 20 + 10 * 4.0 + 5
     finally:
         gcs.close()
         served.stop()

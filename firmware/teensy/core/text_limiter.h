@@ -9,8 +9,8 @@ namespace vtvl {
 
 class TextLimiter {
  public:
-    static constexpr double kPerS = 5.0;
-    static constexpr double kBurst = 10.0;
+    static constexpr double kPerS = 10.0;
+    static constexpr double kBurst = 20.0;
 
     // True when a text may go out at now_us (counts it); false: suppressed (counted).
     bool allow(uint64_t now_us) {
