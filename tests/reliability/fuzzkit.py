@@ -59,7 +59,7 @@ import subprocess
 import sys
 import time
 import traceback
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -128,6 +128,7 @@ _INTERVAL_COMMANDS = (mod.MAV_CMD_SET_MESSAGE_INTERVAL, mod.MAV_CMD_VTVL_MIRROR_
 #: stream intervals put back after a batch that may have changed them (and set at
 #: connect): the state streams at their defaults, the bulky mirror streams off
 BASELINE_INTERVALS_US = ((mod.MAVLINK_MSG_ID_VTVL_STATE, 0),
+                         (mod.MAVLINK_MSG_ID_VTVL_ACTUATORS, 0),
                          (mod.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, 0),
                          (mod.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 0),
                          (mod.MAVLINK_MSG_ID_HIGHRES_IMU, -1),
@@ -562,8 +563,31 @@ def _neutral(ctype: str, n: int) -> Any:
     return [v] * n if n else v
 
 
-def _edge_sensors() -> Iterator[Frame]:
-    """Each field of each sensor message at each special value, the others zero."""
+#: sensor stamps ahead of the vehicle clock, each followed by a HIL_SENSOR behind them
+CLOCK_AHEAD_US = 60_000_000
+CLOCK_FRAMES = 40
+
+
+def clock_jumps() -> list[list[Frame]]:
+    """Batches that pull a HIL vehicle clock ahead and then back: a HIL_SENSOR at 1 ms,
+    VTVL_TOF (or HIL_GPS, VTVL_POWER) stamped a minute later, a HIL_SENSOR at 3 ms."""
+    mav = PACKER.mav
+    ahead = CLOCK_AHEAD_US
+
+    def imu(t_us: int) -> Frame:
+        return frame(mav.hil_sensor_encode(t_us, 0.0, 0.0, -9.81, 0, 0, 0, 0, 0, 0, 101325.0,
+                                           0, 0, 20.0, 0x3F, 0))
+
+    samples = (mav.vtvl_tof_encode(ahead, 1.0, 1),
+               mav.hil_gps_encode(ahead, 3, 0, 0, 0, 100, 100, 0, 0, 0, 0, 0, 10, 0, 0),
+               mav.vtvl_power_encode(ahead, 16.0, 1.0))
+    return [[imu(1000)] + [frame(m)] * (CLOCK_FRAMES - 2) + [imu(3000)] for m in samples]
+
+
+def _edge_sensors() -> Iterator[Frame | list[Frame]]:
+    """Each field of each sensor message at each special value, the others zero; then
+    :func:`clock_jumps` (each its own batch)."""
+    yield from clock_jumps()
     for name in SENSOR_MESSAGES:
         cls = by_name(name)
         fields = _fields(cls)
@@ -618,7 +642,7 @@ def _edge_garbage() -> Iterator[Frame]:
     yield raw(bytes(range(256)), "every byte value")
 
 
-_EDGES: dict[str, Callable[[], Iterator[Frame]]] = {
+_EDGES: dict[str, Callable[[], Iterator[Frame | list[Frame]]]] = {
     "commands": _edge_commands, "params": _edge_params, "ftp_log": _edge_ftp_log,
     "sensors": _edge_sensors, "dialect": _edge_dialect, "link": _edge_link,
     "garbage": _edge_garbage}
@@ -629,6 +653,9 @@ def edge_corpus(family: str, chunk: int = 8) -> list[list[Frame]]:
     that may turn signing on ends its batch (the frames after it would be refused)."""
     out: list[list[Frame]] = [[]]
     for f in _EDGES[family]():
+        if isinstance(f, list):   # a batch of its own
+            out += [f, []]
+            continue
         out[-1].append(f)
         if len(out[-1]) == chunk or FuzzSession.signing_candidates([f]):
             out.append([])
@@ -729,6 +756,36 @@ def in_flight_batches(target: str, max_size: int = 20) -> st.SearchStrategy[list
     return st.lists(one, min_size=1, max_size=max_size)
 
 
+def edge_setpoints() -> list[Frame]:
+    """Setpoints each of which a hovering vehicle must refuse (or take harmlessly): NaN,
+    huge angles (sin/cos of 1e38 is some random attitude), huge or zero quaternions
+    (normalised, (1e38, 0, 0, 0) is the identity: lying flat), huge altitude and
+    position, as VTVL_SETPOINT and as MAV_CMD_VTVL_SETPOINT."""
+    mav = PACKER.mav
+    q_up = list(from_display_angles(0.0, 0.0, 0.0))
+    quat, euler = int(SetpointMask.ATTITUDE_QUAT), int(SetpointMask.ATTITUDE_EULER)
+    alt, pos = int(SetpointMask.ALTITUDE), int(SetpointMask.POSITION)
+    msgs = [mav.vtvl_setpoint_encode(1, 1, quat, [NAN] * 4, 0, 0, 0, 1.0, 0, 0, 0),
+            mav.vtvl_setpoint_encode(1, 1, euler, q_up, 0, NAN, 0, 1.0, 0, 0, 0),
+            mav.vtvl_setpoint_encode(1, 1, euler, q_up, 0, 1e38, 0, 1.0, 0, 0, 0),
+            mav.vtvl_setpoint_encode(1, 1, euler, q_up, -INF, 0, INF, 1.0, 0, 0, 0),
+            mav.vtvl_setpoint_encode(1, 1, quat, [1e38, 0, 0, 0], 0, 0, 0, 1.0, 0, 0, 0),
+            mav.vtvl_setpoint_encode(1, 1, quat, [0, 0, 0, 0], 0, 0, 0, 1.0, 0, 0, 0),
+            mav.vtvl_setpoint_encode(1, 1, alt, q_up, 0, 0, 0, 1e38, 0, 0, 0),
+            mav.vtvl_setpoint_encode(1, 1, pos, q_up, 0, 0, 0, 1.0, 1e38, -1e38, 0),
+            mav.vtvl_setpoint_encode(1, 1, 0xFFFF, [NAN] * 4, NAN, NAN, NAN, NAN, NAN, NAN,
+                                     NAN),
+            mav.command_long_encode(1, 1, mod.MAV_CMD_VTVL_SETPOINT, 0, quat, NAN, NAN, NAN,
+                                    NAN, NAN, NAN),
+            mav.command_long_encode(1, 1, mod.MAV_CMD_VTVL_SETPOINT, 0, euler, 0, 1e38, 0,
+                                    0, 0, 1.0),
+            mav.command_long_encode(1, 1, mod.MAV_CMD_VTVL_SETPOINT, 0, -INF, 0, 0, 0, 0, 0,
+                                    1.0),
+            mav.command_int_encode(1, 1, 0, mod.MAV_CMD_VTVL_SETPOINT, 0, 0, euler, 0, NAN,
+                                   0, 0, 0, 1.0)]
+    return [frame(m) for m in msgs]
+
+
 def barrages(max_size: int = 30) -> st.SearchStrategy[list[Frame]]:
     """Setpoint-type inputs with NaN/inf/huge values (and refused-type values of other
     commands) for a hovering vehicle; nothing in it is meant to stop or land it."""
@@ -775,6 +832,9 @@ class Target:
     name = "vehicle"
     #: the vehicle's heartbeat period in wall seconds
     heartbeat_period_s = 1.0
+    #: no VTVL_ACTUATORS (a timed stream, 20 Hz of vehicle time on both vehicles) for
+    #: this long after the answer to a probe: the vehicle clock has stopped
+    stall_s = 0.5
 
     def __init__(self, root: Path) -> None:
         self.root = root
@@ -848,6 +908,7 @@ class SilTarget(Target):
         self.speed = speed
         self.seed = seed
         self.heartbeat_period_s = 1.0 / speed
+        self.stall_s = 1.0   # a loaded host pauses a Python process longer than a C one
 
     def command(self) -> list[str]:
         return [*vtvl_command(), "vehicle", "sil", "--listen", f"udpin:127.0.0.1:{self.port}",
@@ -908,13 +969,26 @@ def nonfinite_fields(msg: Any) -> list[str]:
     return out
 
 
+def collapse(lines: Iterable[str]) -> list[str]:
+    """Runs of one line as that line and ``(x N)``."""
+    out: list[str] = []
+    runs: list[int] = []
+    for line in lines:
+        if out and out[-1] == line:
+            runs[-1] += 1
+        else:
+            out.append(line)
+            runs.append(1)
+    return [f"{line} (x {n})" if n > 1 else line for line, n in zip(out, runs, strict=True)]
+
+
 @dataclass
 class Batch:
     frames: list[Frame]
     sent_s: float              # wall (monotonic) time it was written
 
     def lines(self) -> list[str]:
-        return [f.what for f in self.frames]
+        return collapse(f.what for f in self.frames)
 
 
 @dataclass
@@ -968,6 +1042,7 @@ class FuzzSession:
         self._probe_n = 0
         self._answered: set[int] = set()
         self._last_heartbeat_s = 0.0
+        self._last_actuators_s = 0.0
         self._nonfinite: list[str] = []
         self._texts: list[str] = []
         self._keys: list[tuple[bytes, int]] = []   # SETUP_SIGNING keys since the start
@@ -1006,7 +1081,7 @@ class FuzzSession:
             self.gcs.close()
             self.gcs = None
         self.target.stop()
-        self._last_heartbeat_s = 0.0
+        self._last_heartbeat_s = self._last_actuators_s = 0.0
         self._nonfinite.clear()
         self._ftp_acks.clear()
         self._texts = []
@@ -1019,6 +1094,8 @@ class FuzzSession:
         kind = msg.get_type()
         if kind == "HEARTBEAT":
             self._last_heartbeat_s = time.monotonic()
+        elif kind == "VTVL_ACTUATORS":
+            self._last_actuators_s = time.monotonic()
         elif kind == "TIMESYNC":
             if msg.tc1 != 0 and msg.ts1 >= PROBE_BASE:
                 self._answered.add(msg.ts1)
@@ -1109,6 +1186,8 @@ class FuzzSession:
                        traceback_text(self.target.stderr()), list(self._texts))
 
     def _check(self, batch: Batch, strict_heartbeat: bool) -> list[Problem]:
+        if any(_touches_intervals(f) for f in batch.frames):
+            self._set_baseline_intervals()   # before the checks: a legit change is no finding
         answered = self.probe()
         if self.target.alive() and (not answered or self._said_signing_on()) and \
                 self._undo_signing():
@@ -1131,16 +1210,28 @@ class FuzzSession:
                     f" s (HEARTBEAT {beats} arriving)"))
                 return problems
             self.notes.append(f"a probe was answered only after {late:.1f} s (a loaded host?)")
-        hb = self._check_heartbeat(batch, strict_heartbeat)
+        stalled = self._check_clock()
+        hb = self._check_heartbeat(batch, strict_heartbeat) if stalled is None else stalled
         if hb is not None:
             problems.append(hb)
         if self._nonfinite:
             problems.append(self._problem("non-finite state", ", ".join(self._nonfinite[:4]),
                                           self.history[-2:]))
         problems += self._check_card(batch)
-        if any(_touches_intervals(f) for f in batch.frames):
-            self._set_baseline_intervals()
         return problems
+
+    def _check_clock(self) -> Problem | None:
+        """After the probe's answer a timed stream must go on: VTVL_ACTUATORS, 20 Hz of
+        vehicle time (a vehicle that answers but whose clock stands still sends neither
+        it nor HEARTBEAT, and its failsafe timers stand still too)."""
+        t = time.monotonic()
+        if self._wait(lambda: self._last_actuators_s > t, self.target.stall_s):
+            return None
+        resumed = self._wait(lambda: self._last_actuators_s > t, 3.0)
+        how_long = f"{time.monotonic() - t:.1f} s" if resumed else "more than 3 s"
+        return self._problem(
+            "clock stalled", f"the vehicle answers, but its timed telemetry (VTVL_ACTUATORS, "
+            f"HEARTBEAT) stopped for {how_long} after the batch", self.history[-2:])
 
     def _check_heartbeat(self, batch: Batch, strict: bool) -> Problem | None:
         period = self.target.heartbeat_period_s
@@ -1304,7 +1395,7 @@ class HoverOutcome:
                  f"  modes: {modes}", f"  texts: {self.texts[-8:]}",
                  f"  barrage ({self.sent} of {len(barrage)} sent, one per 10 ms from "
                  f"{BARRAGE_START_S:g} s):"]
-        return "\n".join(lines + [f"    {f.what}" for f in barrage])
+        return "\n".join(lines + [f"    {w}" for w in collapse(f.what for f in barrage)])
 
 
 def mode_name(mode: int | None) -> str:

@@ -25,7 +25,7 @@ import signal
 
 import fuzzkit
 import pytest
-from hypothesis import HealthCheck, Phase, given, settings
+from hypothesis import HealthCheck, Phase, example, given, settings
 from hypothesis import strategies as st
 
 FAMILIES = list(fuzzkit.FAMILIES)
@@ -111,6 +111,16 @@ def test_sil_lives_under_random_batches(sil, family, data):
     _random(sil, family, data)
 
 
+EDGE_SETPOINTS = fuzzkit.edge_setpoints()
+
+
+@pytest.mark.parametrize("frame", EDGE_SETPOINTS, ids=range(len(EDGE_SETPOINTS)))
+def test_sil_hover_rides_out_each_edge_setpoint(frame):
+    """ALT_HOLD flies the attitude setpoint itself (POS_HOLD replaces it): the harder
+    case for each refused-type setpoint, one per flight."""
+    _assert_hover("SIL", [frame], fuzzkit.fly_sil_hover([frame], "alt_hold"))
+
+
 @settings(FUZZ, max_examples=8)
 @given(barrage=fuzzkit.barrages(), mode=st.sampled_from(fuzzkit.HOVER_MODES))
 def test_sil_hover_rides_out_a_setpoint_barrage(barrage, mode):
@@ -139,6 +149,7 @@ def test_sitl_lives_under_random_batches(sitl, family, data):
 
 
 @settings(FUZZ, max_examples=4)
+@example(barrage=EDGE_SETPOINTS, mode="alt_hold")   # all of them in one flight
 @given(barrage=fuzzkit.barrages(), mode=st.sampled_from(fuzzkit.HOVER_MODES))
 def test_sitl_hover_rides_out_a_setpoint_barrage(sitl_exe, barrage, mode):
     _assert_hover("SITL", barrage, fuzzkit.fly_sitl_hover(sitl_exe, barrage, mode))
