@@ -76,16 +76,16 @@ class Finding:
         return "\n".join(lines)
 
 
-def signature(kind: str, detail: str, stderr: str, frames: list[str]) -> str:
+def signature(kind: str, detail: str, stderr: str) -> str:
     """What makes two findings the same: a traceback's last line and deepest project
-    frame, else the kind and the first frame's message type."""
+    frame, else the kind and its detail without numbers (a stalled clock is one finding
+    whatever batch stalled it; non-finite fields are told apart by name)."""
     if stderr:
         lines = [ln.strip() for ln in stderr.splitlines() if ln.strip()]
         where = [ln for ln in lines if ln.startswith("File ") and "groundstation" in ln]
         last = re.sub(r"\d+(\.\d+)?", "N", lines[-1]) if lines else ""
         return f"{kind}|{where[-1] if where else ''}|{last}"
-    first = re.match(r"(raw [^:]*|[A-Z_]+)", frames[0]).group(1) if frames else ""
-    return f"{kind}|{re.sub(r'[0-9.e+-]+', 'N', detail)[:80]}|{first}"
+    return f"{kind}|{re.sub(r'[0-9][0-9.e+-]*', 'N', detail)}"
 
 
 @dataclass
@@ -128,7 +128,7 @@ class Run:
         if p.kind == "exited":
             self.crashes += 1
         batch_frames = [w for b in p.batches for w in b.lines()] or [f.what for f in frames]
-        key = signature(p.kind, p.detail, p.stderr, batch_frames)
+        key = signature(p.kind, p.detail, p.stderr)
         if key in self.findings:
             self.findings[key].count += 1
             return
