@@ -28,6 +28,9 @@ station's own socket (the vehicle answers the latest sender), then checks the ve
   timeouts is noted, not failed: a host loaded by other work can stall a vehicle), and a
   HEARTBEAT arrives after the batch (``strict_heartbeat``) or at least keeps arriving at
   its period;
+* its clock runs: a timed stream (VTVL_ACTUATORS, 20 Hz of vehicle time) goes on after
+  the probe's answer -- a vehicle that answers but whose clock stands still sends no
+  HEARTBEAT and runs no failsafe timer;
 * its state is finite: every float of VTVL_STATE, ATTITUDE_QUATERNION and
   LOCAL_POSITION_NED received;
 * FTP stays in the card: no ACK to a request whose path climbs out, canaries intact.
@@ -163,6 +166,9 @@ class Frame:
 
     def __repr__(self) -> str:
         return self.what
+
+    def _repr_pretty_(self, p: Any, cycle: bool) -> None:   # hypothesis's failure report
+        p.text(self.what)
 
 
 @dataclass(frozen=True)

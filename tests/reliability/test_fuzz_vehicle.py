@@ -9,7 +9,7 @@ hover tests fly the ``hover`` scenario in ALT_HOLD or POS_HOLD under a barrage o
 NaN/inf/huge setpoints and must stay under 30 deg of tilt and out of KILL. A failure
 names the batch that caused it -- each frame with its field values -- and the vehicle's
 traceback; ``bench/fuzz_vehicle.py`` runs the same longer and reduces each finding to a
-single frame.
+single frame when one alone reproduces it.
 
 The SITL tests build vtvl_sitl once for this file (-j2, a private directory) and skip
 when cmake or g++ is missing. About 30 s on two cores, plus 10-20 s for that build. The
