@@ -3,8 +3,9 @@
 // the wall time since that sample arrived, never going backwards after that -- so in
 // lockstep at 20x real time the heartbeat and telemetry run at 1 Hz and 20 Hz of
 // *simulated* time, and when the simulator pauses the clock still moves and the link
-// stays alive. The one backward step (wall -> simulation at the first sample) is
-// absorbed by the telemetry scheduler and heartbeat timer.
+// stays alive. The backward steps (wall -> simulation at the first sample, and a
+// simulation time that goes back) are absorbed by the telemetry scheduler and heartbeat
+// timer.
 #pragma once
 
 #include <time.h>
@@ -24,12 +25,13 @@ class SitlClock {
     }
 
     void on_hil_time(uint64_t hil_time_us) {
+        // A simulation time behind the previous one means the timeline restarted (or a
+        // peer stamped samples ahead of it): follow it back, as at the first sample,
+        // rather than stand still until the wall catches up with the old time.
+        if (!hil_ || hil_time_us < last_hil_us_) last_now_us_ = hil_time_us;
+        hil_ = true;
         last_hil_us_ = hil_time_us;
         wall_at_hil_us_ = wall_us();
-        if (!hil_) {
-            hil_ = true;
-            last_now_us_ = hil_time_us;
-        }
     }
 
     uint64_t now_us() {
