@@ -151,7 +151,8 @@ def test_sitl_lives_through_the_edge_corpus(sitl, family):
     _corpus(sitl, family)
 
 
-@pytest.mark.parametrize("family", FAMILIES)
+@pytest.mark.parametrize("family", [pytest.param(f, marks=SITL_SENSOR_STALL)
+                                    if f == "sensors" else f for f in FAMILIES])
 @settings(FUZZ, max_examples=6)
 @given(data=st.data())
 def test_sitl_lives_under_random_batches(sitl, family, data):
