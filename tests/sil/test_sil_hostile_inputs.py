@@ -69,7 +69,7 @@ def test_setpoint_message_probes_leave_the_setpoint_as_it_was(pad):
     served, gcs = pad
     sp = served.vehicle.fs.state.setpoint
     before = (sp.q, sp.alt_m, sp.east_m, sp.north_m, sp.throttle)
-    for what, fields in SETPOINT_PROBES:
+    for _what, fields in SETPOINT_PROBES:
         send_setpoint_message(gcs, fields)
     assert wait_heartbeat(gcs) is not None and wait_heartbeat(gcs) is not None
     assert served.error is None
