@@ -122,7 +122,7 @@ PARAM_DEFS: tuple[ParamDef, ...] = (
     _p(50, "TVC_MAX", _V.tvc_limit_deg * _DEG, 1.0 * _DEG, 25.0 * _DEG, "rad",
        "Gimbal limit; normalised command 1 = this much"),
     _p(51, "SERVO_US_DEG", _V.servo_us_per_deg, 2.0, 12.0, "us/deg",
-       "Servo PWM per degree of crank (VEHICLE.md defect 6)", armed_ok=False,
+       "Servo PWM per degree of crank", armed_ok=False,
        needs_confirm=True),
     _p(52, "TVC_P_TRIM_US", 0.0, -100.0, 100.0, "us", "Pitch servo trim", armed_ok=False),
     _p(53, "TVC_Y_TRIM_US", 0.0, -100.0, 100.0, "us", "Yaw servo trim", armed_ok=False),

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import re
 import subprocess
+import time
 
 import pytest
 
@@ -52,16 +53,22 @@ def test_every_command_probe_is_answered_and_the_sitl_lives(sitl):
 
 def test_setpoint_message_probes_are_refused_with_reasons(sitl):
     proc, conn = sitl
-    texts = []
+    texts, beats, sp = [], 0, None
     for _, fields in SETPOINT_PROBES:
         send_setpoint_message(conn, fields)
-    for _ in range(2):
-        assert wait_heartbeat(conn) is not None
-    for m in conn.poll(0.2):
-        if m.get_type() == "STATUSTEXT":
-            texts.append(m.text)
+    deadline = time.monotonic() + 5.0
+    while (beats < 2 or sp is None) and time.monotonic() < deadline:
+        for m in conn.poll(0.02):
+            if m.get_srcSystem() != 1:
+                continue
+            kind = m.get_type()
+            if kind == "STATUSTEXT":
+                texts.append(m.text)
+            beats += kind == "HEARTBEAT"
+            if kind == "VTVL_SETPOINT" and beats:   # the active setpoint, 2 Hz
+                sp = m
     assert proc.poll() is None
-    sp = conn.wait_for(lambda m: m.get_type() == "VTVL_SETPOINT" and m.get_srcSystem() == 1,
-                       3.0)
-    if sp is not None:   # the active-setpoint stream, when the SITL sends it
-        assert all(abs(x) < 10.0 for x in (*sp.q, sp.alt, sp.east, sp.north, sp.throttle))
+    assert beats >= 2, "the SITL stopped heartbeating"
+    assert sum("refused" in t for t in texts) >= 5, texts   # reasons (some chunked)
+    assert sp is not None
+    assert all(abs(x) < 10.0 for x in (*sp.q, sp.alt, sp.east, sp.north, sp.throttle))

@@ -13,8 +13,6 @@ namespace envelope {
 
 namespace {
 
-constexpr double kRadToDeg = 57.295779513082323;
-
 Verdict refuse(Reason& why, const char* text, Verdict v = Verdict::denied) {
     why.set(text);
     return v;
@@ -66,19 +64,13 @@ bool finite3(float a, float b, float c) {
     return std::isfinite(a) && std::isfinite(b) && std::isfinite(c);
 }
 
-// Angle between the body axis x_B and ENU up (gnc_mirror.quat.tilt_rad).
-double tilt_of(const gnc::EQuat& q) {
-    const double up_z = 2.0 * (static_cast<double>(q[1]) * q[3] - static_cast<double>(q[0]) * q[2]);
-    return std::acos(up_z > 1.0 ? 1.0 : (up_z < -1.0 ? -1.0 : up_z));
-}
-
 Verdict check_tilt(const gnc::EQuat& q, const ParamStore& p, const char* what, Reason& why) {
     const double limit = static_cast<double>(p.value(params::SP_TILT_MAX));
-    const double tilt = tilt_of(q);
+    const double tilt = static_cast<double>(gnc::tilt_rad(q));
     if (tilt <= limit + 1e-6) return Verdict::accepted;
     char text[96];
-    TextBuilder(text, sizeof(text)).str(what).str(" tilts ").fixed(tilt * kRadToDeg, 1)
-        .str(" deg, beyond SP_TILT_MAX ").fixed(limit * kRadToDeg, 1).str(" deg");
+    TextBuilder(text, sizeof(text)).str(what).str(" tilts ").fixed(tilt * gnc::kRadToDeg, 1)
+        .str(" deg, beyond SP_TILT_MAX ").fixed(limit * gnc::kRadToDeg, 1).str(" deg");
     return refuse(why, text);
 }
 
@@ -98,7 +90,10 @@ Verdict check_mirror_rate(float rate_hz, Reason& why) {
     if (std::isfinite(rate_hz) && rate_hz > 0.0f && rate_hz <= kMirrorRateMaxHz) {
         return Verdict::accepted;
     }
-    return refuse(why, "mirror rate (param2) must be in (0, 1000] Hz");
+    char text[64];
+    TextBuilder(text, sizeof(text)).str("mirror rate (param2) must be in (0, ")
+        .general(static_cast<double>(kMirrorRateMaxHz)).str("] Hz");
+    return refuse(why, text);
 }
 
 Verdict check_setpoint(const Setpoint& sp, const ParamStore& p, Reason& why) {

@@ -17,7 +17,7 @@ inline double pv(const ParamStore& p, uint16_t i) { return static_cast<double>(p
 
 // IMU samples beyond these are implausible (twice the MPU-9250's +-2000 deg/s and +-16 g
 // full scale) and dropped like non-finite ones (flight_software.py IMU_*_ABS_MAX).
-constexpr double kImuGyroAbsMaxRadS = 2.0 * 2000.0 * 3.14159265358979323846 / 180.0;
+constexpr double kImuGyroAbsMaxRadS = 2.0 * 2000.0 * kDegToRad;
 constexpr double kImuAccelAbsMaxMs2 = 2.0 * 16.0 * 9.80665;
 
 // Finite and within the plausible range (a NaN fails every comparison).
@@ -436,8 +436,7 @@ ActuatorPwm FlightSoftware::step(int64_t now_us, const ImuSample* imu, const Tof
         st.rates_body_rad_s = gyro;
         st.accel_body_m_s2 = accel;
         nav.predict(q, accel, dt_imu);
-        const est_t up_z = 2 * (q[1] * q[3] - q[0] * q[2]);
-        st.tilt_rad = std::acos(up_z >= -1 && up_z <= 1 ? up_z : (up_z > 0 ? 1 : -1));
+        st.tilt_rad = tilt_rad(q);
         if (!st.armed) convergence(now_us, q, accel);
     }
 

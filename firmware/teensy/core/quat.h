@@ -78,5 +78,12 @@ inline EQuat from_display_angles(est_t roll, est_t pitch, est_t yaw) {
     return qmul(kQUp, from_euler_zyx(roll, pitch, yaw));
 }
 
+// Angle between the body axis x_B and ENU up (quat.py tilt_rad): the up component of
+// x_B is C(q)[2][0], clamped into acos's domain.
+inline est_t tilt_rad(const EQuat& q) {
+    const est_t up_z = 2 * (q[1] * q[3] - q[0] * q[2]);
+    return std::acos(up_z >= -1 && up_z <= 1 ? up_z : (up_z > 0 ? 1 : -1));
+}
+
 }  // namespace gnc
 }  // namespace vtvl
